@@ -1,0 +1,158 @@
+"""``python -m rfl.bench``: the performance figures of rfl, as ratios measured in one run.
+
+These machines are noisy, so every figure that matters is a ratio of two timings taken in
+the same process, back to back. Absolute times are printed for context only.
+
+Figures (name: meaning):
+
+- ``mj_step_us``: one bare ``mujoco.mj_step`` of the peg-in-hole world, arm in free space.
+- ``composer_substep_us``: one physics substep through ``composer.Environment.step``
+  (the task's trivial ``before_step`` sets the torques; observables on).
+- ``composer_substep_ratio``: ``composer_substep_us / mj_step_us``.
+- ``render_hand_camera_ms``: one 84x84 RGB frame of the hand camera (``MUJOCO_GL``, shadows,
+  reflections and skybox off).
+
+Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from omegaconf import DictConfig
+
+BenchFn = Callable[[DictConfig], dict[str, float]]
+BENCHES: dict[str, BenchFn] = {}
+
+
+def bench(name: str) -> Callable[[BenchFn], BenchFn]:
+    """Register a benchmark group; it returns named figures."""
+
+    def register(fn: BenchFn) -> BenchFn:
+        BENCHES[name] = fn
+        return fn
+
+    return register
+
+
+def _best_of(fn: Callable[[], float], repeats: int = 5) -> float:
+    """Smallest of ``repeats`` timings: the least disturbed by other processes."""
+    return min(fn() for _ in range(repeats))
+
+
+@bench("physics")
+def bench_physics(cfg: DictConfig) -> dict[str, float]:
+    """Bare mj_step against one composer substep, same world, same run."""
+    from rfl.sim import build_env
+
+    env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0)
+    n_sub = round(env.control_timestep() / cfg.world.physics_timestep_s)
+    action = np.zeros(7)
+    n_steps = 2000
+
+    def time_bare() -> float:
+        env.reset()  # same start state as the composer run
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, n_steps)
+        return (time.perf_counter() - t0) / n_steps
+
+    def time_composer() -> float:
+        env.reset()
+        n_control = n_steps // n_sub
+        t0 = time.perf_counter()
+        for _ in range(n_control):
+            env.step(action)
+        return (time.perf_counter() - t0) / (n_control * n_sub)
+
+    time_bare()
+    time_composer()
+    bare, comp = [], []
+    for _ in range(5):  # interleaved, so both see the same machine load
+        bare.append(time_bare())
+        comp.append(time_composer())
+    mj_step_s, composer_s = min(bare), min(comp)
+    return {
+        "mj_step_us": mj_step_s * 1e6,
+        "composer_substep_us": composer_s * 1e6,
+        "composer_substep_ratio": composer_s / mj_step_s,
+    }
+
+
+@bench("render")
+def bench_render(cfg: DictConfig) -> dict[str, float]:
+    """One 84x84 frame of the hand camera."""
+    from rfl.sim import build_env
+    from rfl.sim.render import CameraRenderer
+
+    env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0)
+    env.reset()
+    renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", cfg.world.camera_size_px)
+    renderer.render()
+    n = 100
+
+    def frames() -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            renderer.render()
+        return (time.perf_counter() - t0) / n
+
+    per_frame = _best_of(frames)
+    renderer.close()
+    return {"render_hand_camera_ms": per_frame * 1e3}
+
+
+def _header() -> dict[str, object]:
+    return {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "mujoco": mujoco.__version__,
+        "cpus": os.cpu_count(),
+        "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
+    }
+
+
+def run(names: list[str], overrides: list[str]) -> dict[str, float]:
+    """Run the named benchmark groups and return all their figures."""
+    from rfl.config import compose_config
+
+    cfg = compose_config(overrides)
+    figures: dict[str, float] = {}
+    for name in names:
+        print(f"[rfl.bench] {name} ...", file=sys.stderr, flush=True)
+        figures.update(BENCHES[name](cfg))
+    return figures
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m rfl.bench", description="Measure rfl's performance figures."
+    )
+    parser.add_argument("--out", help="write the figures as a JSON object to this file")
+    parser.add_argument(
+        "--only", nargs="+", choices=sorted(BENCHES), help="run only these benchmark groups"
+    )
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. world.bore_sectors=16")
+    args = parser.parse_args(argv)
+    names = args.only or list(BENCHES)
+    figures = run(names, args.overrides)
+    width = max(len(k) for k in figures)
+    print(f"{'figure':<{width}}  value")
+    for key, value in figures.items():
+        print(f"{key:<{width}}  {value:10.3f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"figures": figures, "machine": _header()}, f, indent=2)
+        print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

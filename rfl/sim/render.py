@@ -1,0 +1,44 @@
+"""Fast offscreen rendering of one camera, with the settings of DESIGN.md §6.
+
+On CPU machines use ``MUJOCO_GL=egl`` (Mesa). Shadows, reflections and skybox are off: with
+them a 84x84 frame costs about two orders of magnitude more.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+FAST_RENDER_FLAGS_OFF = (
+    mujoco.mjtRndFlag.mjRND_SHADOW,
+    mujoco.mjtRndFlag.mjRND_REFLECTION,
+    mujoco.mjtRndFlag.mjRND_SKYBOX,
+)
+
+
+class CameraRenderer:
+    """Renders RGB frames of one named camera of a dm_control ``Physics``.
+
+    Args:
+        physics: the environment's physics.
+        camera: the camera's full name, e.g. ``"panda/peg/hand_camera"``.
+        size_px: width and height of the square image, px.
+    """
+
+    def __init__(self, physics, camera: str, size_px: int = 84) -> None:
+        self._model = physics.model.ptr
+        self._data = physics.data.ptr
+        self._camera_id = self._model.camera(camera).id
+        self._renderer = mujoco.Renderer(self._model, size_px, size_px)
+        for flag in FAST_RENDER_FLAGS_OFF:
+            self._renderer.scene.flags[flag] = 0
+        self._frame = np.empty((size_px, size_px, 3), np.uint8)
+
+    def render(self) -> np.ndarray:
+        """The current frame, shape (size_px, size_px, 3), uint8 RGB. Reused between calls."""
+        self._renderer.update_scene(self._data, camera=self._camera_id)
+        self._renderer.render(out=self._frame)
+        return self._frame
+
+    def close(self) -> None:
+        self._renderer.close()

@@ -1,0 +1,106 @@
+"""The world compiles, runs without MuJoCo warnings, and has the paper's dimensions."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from rfl.sim import build_env
+from rfl.sim.panda import TORQUE_LIMITS_NM
+from rfl.sim.render import CameraRenderer
+
+
+def test_timesteps_and_seeded_random_state(make_cfg):
+    env = build_env(make_cfg("seed=7"))
+    assert env.physics.model.opt.timestep == pytest.approx(0.001)
+    assert env.control_timestep() == pytest.approx(0.025)
+    assert env.random_state.get_state()[1][0] == np.random.RandomState(7).get_state()[1][0]
+
+
+def test_one_second_of_random_torques_raises_no_mujoco_warning(make_cfg):
+    """Menagerie-style: step under pseudo-random control, fail on any warning."""
+    env = build_env(make_cfg("uncertainty=both"))
+    env.reset()
+    rng = np.random.default_rng(0)
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], TORQUE_LIMITS_NM)
+    for _ in range(1000):
+        data.ctrl[:] = rng.uniform(-1, 1, size=7) * TORQUE_LIMITS_NM
+        mujoco.mj_step(model, data)
+    warnings = {mujoco.mjtWarning(i).name: w.number for i, w in enumerate(data.warning) if w.number}
+    assert warnings == {}
+    assert np.all(np.isfinite(data.qpos))
+
+
+def test_composer_step_with_zero_torque_holds_the_arm(make_cfg):
+    """Gravity is compensated below the torque interface: zero torque, arm stays put."""
+    env = build_env(make_cfg("uncertainty=none"))
+    ts = env.reset()
+    q0 = ts.observation["panda/joint_positions"].copy()
+    for _ in range(40):
+        ts = env.step(np.zeros(7))
+    np.testing.assert_allclose(ts.observation["panda/joint_positions"], q0, atol=1e-6)
+    assert set(ts.observation) >= {
+        "panda/joint_positions",
+        "panda/joint_velocities",
+        "panda/joint_torques",
+        "panda/peg/wrist_force",
+        "panda/peg/wrist_torque",
+    }
+
+
+def test_peg_and_bore_have_the_papers_dimensions(make_cfg):
+    env = build_env(make_cfg())
+    model = env.physics.model.ptr
+    peg = model.geom("panda/peg/peg_shaft")
+    assert peg.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER
+    assert 2 * peg.size[0] == pytest.approx(0.025)
+    assert 2 * peg.size[1] == pytest.approx(0.070)
+    # tcp at the peg's tip, 70 mm from the flange.
+    tcp = model.site("panda/peg/tcp")
+    assert tcp.pos[2] == pytest.approx(0.070)
+    # The bore: inscribed radius of the sectors' inner faces, measured on the compiled meshes.
+    names = [model.geom(i).name for i in range(model.ngeom)]
+    sector_ids = [i for i, n in enumerate(names) if n.startswith("hole/hole_sector")]
+    assert len(sector_ids) == 24
+    inscribed = []
+    for gid in sector_ids:
+        mesh = model.mesh(model.geom_dataid[gid])
+        start, count = mesh.vertadr[0], mesh.vertnum[0]
+        verts = model.mesh_vert[start : start + count]
+        # Mesh vertices are stored in the mesh frame; bring them to the fixture frame.
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[gid])
+        verts = verts @ rot.reshape(3, 3).T + model.geom_pos[gid]
+        radii = np.hypot(verts[:, 0], verts[:, 1])
+        inner = verts[radii < radii.min() + 1e-6]
+        midpoint = inner[:, :2].mean(axis=0)
+        inscribed.append(np.hypot(*midpoint))
+        assert verts[:, 2].min() == pytest.approx(-0.040, abs=1e-9)  # bore depth
+    assert 2 * min(inscribed) == pytest.approx(0.0258, abs=1e-9)
+    assert 2 * max(inscribed) == pytest.approx(0.0258, abs=1e-9)
+    names = [model.geom(i).name for i in range(model.ngeom)]
+    assert all(n.split("/")[-1].startswith("hole") for n in names if n.startswith("hole/"))
+    assert all(n.split("/")[-1].startswith("peg") for n in names if "/peg/" in n)
+
+
+def test_goal_site_is_at_the_bottom_of_the_bore(make_cfg):
+    env = build_env(make_cfg("uncertainty=none"))
+    env.reset()
+    goal = env.physics.named.data.site_xpos["hole/goal"]
+    np.testing.assert_allclose(goal, [0.5, 0.0, 0.10 - 0.040], atol=1e-12)
+
+
+def test_hand_camera_renders_an_84x84_image_of_the_scene(make_cfg):
+    env = build_env(make_cfg("uncertainty=none"))
+    env.reset()
+    renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", 84)
+    frame = renderer.render()
+    renderer.close()
+    assert frame.shape == (84, 84, 3) and frame.dtype == np.uint8
+    # Not a blank image: the peg, the fixture and the floor have different colours.
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 50
+    assert math.isclose(frame.std(), frame.std()) and frame.std() > 10
