@@ -2,6 +2,8 @@
 defaults:
   - rfl_schema
   - uncertainty: both
+  - controller: impedance
+  - curriculum: adaptive
   - _self_
 
 seed: 0
@@ -20,3 +22,35 @@ world:
   control_timestep_s: 0.025    # 40 Hz state machine and policy
   time_limit_s: 10.0
   camera_size_px: 84           # paper §V-B
+
+# The insertion state machine (rfl/control/fsm.py; paper §III-B). Lengths m, forces N,
+# times s, angles rad. It knows only the nominal hole pose.
+fsm:
+  preinsert_height_m: 0.02     # tip above the nominal upper face at the pre-insert pose
+  preinsert_tilt_rad: 0.3      # tilt of the peg about world y there (the tip leads)
+  approach_speed_m_s: 0.15
+  settle_s: 0.25
+  pose_tol_m: 0.003
+  pose_tol_rad: 0.03
+  contact_speed_m_s: 0.03
+  contact_force_n: 3.0
+  contact_travel_m: 0.05
+  search_force_n: 8.0
+  search_speed_m_s: 0.02
+  spiral_pitch_m: 0.004        # Archimedean spiral about the nominal hole centre
+  spiral_radius_m: 0.010       # the pattern's bound
+  hole_detect_depth_m: 0.002   # tip this far below the nominal upper face: hole found
+  align_force_n: 8.0
+  align_duration_s: 0.5
+  align_tol_rad: 0.02
+  insert_force_n: 15.0
+  wiggle_torque_nm: 0.4        # sinusoidal torque about the tcp's x and y during insertion
+  wiggle_hz: 3.0
+  insert_goal_tol_m: 0.005
+  strict: false                # the paper's "strict condition"
+  timeouts_s:
+    move_to_preinsert: 4.0
+    find_contact: 3.0
+    search_hole: 5.0
+    force_alignment: 2.0
+    insertion: 3.0

@@ -53,7 +53,7 @@ def bench_physics(cfg: DictConfig) -> dict[str, float]:
     """Bare mj_step against one composer substep, same world, same run."""
     from rfl.sim import build_env
 
-    env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0)
+    env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0, raw_torque=True)
     n_sub = round(env.control_timestep() / cfg.world.physics_timestep_s)
     action = np.zeros(7)
     n_steps = 2000
@@ -93,7 +93,7 @@ def bench_render(cfg: DictConfig) -> dict[str, float]:
     from rfl.sim import build_env
     from rfl.sim.render import CameraRenderer
 
-    env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0)
+    env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0, raw_torque=True)
     env.reset()
     renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", cfg.world.camera_size_px)
     renderer.render()

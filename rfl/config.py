@@ -16,6 +16,10 @@ from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from rfl.control.adaptive import AdaptiveParams
+from rfl.control.fsm import FsmConfig
+from rfl.curriculum.config import CurriculumConfig
+from rfl.curriculum.config import register as register_curriculum
 from rfl.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -61,12 +65,34 @@ class WorldConfig:
 
 
 @dataclass
+class ControllerConfig:
+    """The ``controller`` group: Cartesian impedance gains (see rfl/control/impedance.py).
+
+    Stiffness and damping vectors are (x, y, z, rx, ry, rz): N/m, Nm/rad, N s/m, Nm s/rad.
+    """
+
+    name: str = "impedance"
+    stiffness: list[float] = field(default_factory=lambda: [1500.0] * 3 + [60.0] * 3)
+    damping_ratio: float = 1.0
+    apparent_mass: list[float] = field(default_factory=lambda: [2.0] * 3 + [0.05] * 3)
+    min_damping: list[float] = field(default_factory=lambda: [20.0] * 3 + [1.0] * 3)
+    filter_time_constant_s: float = 0.02
+    null_stiffness: float = 10.0
+    pinv_damping: float = 1e-4
+    adaptive: bool = False
+    adaptation: AdaptiveParams = field(default_factory=AdaptiveParams)
+
+
+@dataclass
 class RflConfig:
     """The root config."""
 
     seed: int = 0
     world: WorldConfig = field(default_factory=WorldConfig)
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    fsm: FsmConfig = field(default_factory=FsmConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
 
 
 def register_configs() -> None:
@@ -74,6 +100,8 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="rfl_schema", node=RflConfig)
     cs.store(group="uncertainty", name="uncertainty_schema", node=UncertaintyConfig)
+    cs.store(group="controller", name="controller_schema", node=ControllerConfig)
+    register_curriculum(cs)
 
 
 def compose_config(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
@@ -147,5 +175,73 @@ def validate(cfg: DictConfig) -> None:
             "world.control_timestep_s",
             f"must be a whole multiple of world.physics_timestep_s, got ratio {ratio}",
         )
+    _validate_controller(cfg)
+    _validate_fsm(cfg)
     if w.camera_size_px < 16:
         raise ConfigError("world.camera_size_px", f"must be >= 16, got {w.camera_size_px}")
+
+
+def _validate_vector(cfg: Any, key: str, size: int, minimum: float = 0.0) -> None:
+    value = OmegaConf.select(cfg, key)
+    if value is None or len(value) != size:
+        raise ConfigError(key, f"must be a list of {size} numbers, got {value!r}")
+    for item in value:
+        if not math.isfinite(item) or item < minimum:
+            raise ConfigError(key, f"every entry must be a finite number >= {minimum}, got {item}")
+
+
+def _validate_controller(cfg: DictConfig) -> None:
+    if cfg.controller.name not in ("impedance", "adaptive"):
+        raise ConfigError("controller.name", f"unknown controller '{cfg.controller.name}'")
+    for key in ("stiffness", "apparent_mass", "min_damping"):
+        _validate_vector(cfg, f"controller.{key}", 6)
+    for key in ("damping_ratio", "null_stiffness", "pinv_damping"):
+        _positive(cfg, f"controller.{key}")
+    if cfg.controller.filter_time_constant_s < 0:
+        raise ConfigError("controller.filter_time_constant_s", "must be >= 0")
+    for key in AdaptiveParams.__dataclass_fields__:
+        _validate_vector(cfg, f"controller.adaptation.{key}", 6)
+
+
+def _validate_fsm(cfg: DictConfig) -> None:
+    from rfl.control.fsm import ACTIVE_STATES
+
+    f = cfg.fsm
+    for key in (
+        "approach_speed_m_s",
+        "contact_speed_m_s",
+        "contact_force_n",
+        "contact_travel_m",
+        "search_speed_m_s",
+        "spiral_pitch_m",
+        "pose_tol_m",
+        "pose_tol_rad",
+        "align_tol_rad",
+        "insert_goal_tol_m",
+        "hole_detect_depth_m",
+    ):
+        _positive(cfg, f"fsm.{key}")
+    for key in (
+        "spiral_radius_m",
+        "search_force_n",
+        "align_force_n",
+        "insert_force_n",
+        "wiggle_torque_nm",
+        "wiggle_hz",
+        "settle_s",
+        "align_duration_s",
+        "preinsert_height_m",
+    ):
+        value = OmegaConf.select(cfg, f"fsm.{key}")
+        if not math.isfinite(value) or value < 0:
+            raise ConfigError(f"fsm.{key}", f"must be a finite number >= 0, got {value}")
+    labels = {s.label for s in ACTIVE_STATES}
+    for name, value in f.timeouts_s.items():
+        if name not in labels:
+            raise ConfigError(f"fsm.timeouts_s.{name}", f"unknown state; states: {sorted(labels)}")
+        if not math.isfinite(value) or value <= 0:
+            raise ConfigError(f"fsm.timeouts_s.{name}", f"must be > 0 s, got {value}")
+    missing = labels - set(f.timeouts_s)
+    if missing:
+        raise ConfigError("fsm.timeouts_s", f"missing a timeout for {sorted(missing)}")
+    _validate_vector(cfg, "fsm.stiffness_free", 6)

@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> Path:
     cfg = compose_config(args.overrides)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env = build_env(cfg)
+    env = build_env(cfg, raw_torque=True)
     rows, images = [], []
     for episode in range(args.episodes):
         env.reset()

@@ -21,9 +21,9 @@ def _episode_starts(env, n):
 
 
 def test_same_seed_same_hole_poses_and_states_other_seed_differs(make_cfg):
-    a, qa = _episode_starts(build_env(make_cfg("seed=3", "uncertainty=both")), 5)
-    b, qb = _episode_starts(build_env(make_cfg("seed=3", "uncertainty=both")), 5)
-    c, _ = _episode_starts(build_env(make_cfg("seed=4", "uncertainty=both")), 5)
+    a, qa = _episode_starts(build_env(make_cfg("seed=3", "uncertainty=both"), raw_torque=True), 5)
+    b, qb = _episode_starts(build_env(make_cfg("seed=3", "uncertainty=both"), raw_torque=True), 5)
+    c, _ = _episode_starts(build_env(make_cfg("seed=4", "uncertainty=both"), raw_torque=True), 5)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(qa, qb)
     assert not np.allclose(a, c)
@@ -31,7 +31,7 @@ def test_same_seed_same_hole_poses_and_states_other_seed_differs(make_cfg):
 
 @pytest.mark.slow
 def test_500_resets_match_the_configured_std_and_the_pivot_stays_fixed(make_cfg):
-    env = build_env(make_cfg("seed=0"), pos_std_m=0.012, ori_std_rad=0.08)
+    env = build_env(make_cfg("seed=0"), pos_std_m=0.012, ori_std_rad=0.08, raw_torque=True)
     offsets, tilts = [], []
     for _ in range(500):
         env.reset()
@@ -56,7 +56,7 @@ def test_500_resets_match_the_configured_std_and_the_pivot_stays_fixed(make_cfg)
 
 
 def test_orientation_only_keeps_the_pivot_at_the_nominal_position(make_cfg):
-    env = build_env(make_cfg("uncertainty=orientation"))
+    env = build_env(make_cfg("uncertainty=orientation"), raw_torque=True)
     for _ in range(10):
         env.reset()
         np.testing.assert_allclose(

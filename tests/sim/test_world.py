@@ -14,7 +14,7 @@ from rfl.sim.render import CameraRenderer
 
 
 def test_timesteps_and_seeded_random_state(make_cfg):
-    env = build_env(make_cfg("seed=7"))
+    env = build_env(make_cfg("seed=7"), raw_torque=True)
     assert env.physics.model.opt.timestep == pytest.approx(0.001)
     assert env.control_timestep() == pytest.approx(0.025)
     assert env.random_state.get_state()[1][0] == np.random.RandomState(7).get_state()[1][0]
@@ -22,7 +22,7 @@ def test_timesteps_and_seeded_random_state(make_cfg):
 
 def test_one_second_of_random_torques_raises_no_mujoco_warning(make_cfg):
     """Menagerie-style: step under pseudo-random control, fail on any warning."""
-    env = build_env(make_cfg("uncertainty=both"))
+    env = build_env(make_cfg("uncertainty=both"), raw_torque=True)
     env.reset()
     rng = np.random.default_rng(0)
     model, data = env.physics.model.ptr, env.physics.data.ptr
@@ -37,7 +37,7 @@ def test_one_second_of_random_torques_raises_no_mujoco_warning(make_cfg):
 
 def test_composer_step_with_zero_torque_holds_the_arm(make_cfg):
     """Gravity is compensated below the torque interface: zero torque, arm stays put."""
-    env = build_env(make_cfg("uncertainty=none"))
+    env = build_env(make_cfg("uncertainty=none"), raw_torque=True)
     ts = env.reset()
     q0 = ts.observation["panda/joint_positions"].copy()
     for _ in range(40):
@@ -53,7 +53,7 @@ def test_composer_step_with_zero_torque_holds_the_arm(make_cfg):
 
 
 def test_peg_and_bore_have_the_papers_dimensions(make_cfg):
-    env = build_env(make_cfg())
+    env = build_env(make_cfg(), raw_torque=True)
     model = env.physics.model.ptr
     peg = model.geom("panda/peg/peg_shaft")
     assert peg.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER
@@ -88,14 +88,14 @@ def test_peg_and_bore_have_the_papers_dimensions(make_cfg):
 
 
 def test_goal_site_is_at_the_bottom_of_the_bore(make_cfg):
-    env = build_env(make_cfg("uncertainty=none"))
+    env = build_env(make_cfg("uncertainty=none"), raw_torque=True)
     env.reset()
     goal = env.physics.named.data.site_xpos["hole/goal"]
     np.testing.assert_allclose(goal, [0.5, 0.0, 0.10 - 0.040], atol=1e-12)
 
 
 def test_hand_camera_renders_an_84x84_image_of_the_scene(make_cfg):
-    env = build_env(make_cfg("uncertainty=none"))
+    env = build_env(make_cfg("uncertainty=none"), raw_torque=True)
     env.reset()
     renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", 84)
     frame = renderer.render()

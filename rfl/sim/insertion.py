@@ -1,0 +1,231 @@
+"""The controlled insertion: the black-box controller and the state machine drive the world.
+
+:class:`InsertionTask` extends :class:`~rfl.sim.task.PegInHoleTask` with the controller
+stack of the config: at every 40 Hz control step the state machine reads the joint angles
+and the wrist sensor and updates the controller's set-point, then one numba kernel
+(:func:`rfl.sim.loop.run_period`) runs the 25 physics steps of the period with the 1 kHz
+controller inside it. :class:`InsertionEnvironment` is a ``composer.Environment`` whose
+substep is that kernel (the task reports one "substep" per control step), so composer's
+per-substep Python path is not in the 1 kHz loop.
+
+An episode ends when the tcp is within 5 mm of the goal (success), when the state machine
+finishes (its own success or recovery), on a physics fault (a MuJoCo warning or a
+non-finite state: a failure), or at the time limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import composer
+from dm_control.rl import control
+from omegaconf import DictConfig, OmegaConf
+
+from rfl.control.adaptive import AdaptiveParams
+from rfl.control.fsm import FsmConfig, InsertionStateMachine, State
+from rfl.control.impedance import CartesianImpedanceController, ImpedanceParams
+from rfl.control.kinematics import TCP_ROT_IN_FLANGE, PandaKinematics
+from rfl.sim import loop
+from rfl.sim.libmujoco import addresses
+from rfl.sim.panda import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
+from rfl.sim.task import HOME_Q_RAD, PegInHoleTask
+
+
+def make_controller(cfg: DictConfig) -> CartesianImpedanceController:
+    """The controller of ``cfg.controller`` for the peg of ``cfg.world``."""
+    c = cfg.controller
+    params = ImpedanceParams(
+        stiffness=list(c.stiffness),
+        damping_ratio=c.damping_ratio,
+        apparent_mass=list(c.apparent_mass),
+        min_damping=list(c.min_damping),
+        filter_time_constant_s=c.filter_time_constant_s,
+        null_stiffness=c.null_stiffness,
+        pinv_damping=c.pinv_damping,
+        tcp_offset_m=cfg.world.peg_length_m,
+    )
+    adaptive = AdaptiveParams(**OmegaConf.to_container(c.adaptation)) if c.adaptive else None
+    return CartesianImpedanceController(
+        params, dt_s=cfg.world.physics_timestep_s, adaptive_params=adaptive
+    )
+
+
+class InsertionTask(PegInHoleTask):
+    """Peg-in-hole under the impedance controller and the insertion state machine.
+
+    Args:
+        cfg: the root config.
+        pos_std_m, ori_std_rad: hole-pose stds used from the first reset on.
+    """
+
+    def __init__(self, cfg: DictConfig, pos_std_m: float = 0.0, ori_std_rad: float = 0.0):
+        super().__init__(cfg.world, pos_std_m=pos_std_m, ori_std_rad=ori_std_rad)
+        world = cfg.world
+        self._contact_sensor = self.root_entity.mjcf_model.sensor.add(
+            "contact",
+            name="peg_fixture_contact",
+            geom1=self.peg.shaft,
+            body2=self.hole.body,
+            data="found dist",
+            num=1,
+            reduce="mindist",
+        )
+        self._n_physics = round(world.control_timestep_s / world.physics_timestep_s)
+        self._dt = float(world.physics_timestep_s)
+        self.controller = make_controller(cfg)
+        self.kinematics = PandaKinematics(world.peg_length_m)
+        fsm_cfg = FsmConfig(**OmegaConf.to_container(cfg.fsm))
+        self.fsm = InsertionStateMachine(
+            fsm_cfg,
+            nominal_hole_pos_m=self.nominal_hole_pos_m,
+            hole_depth_m=world.hole_depth_m,
+            kinematics=self.kinematics,
+            tool_mass_kg=world.peg_mass_kg,
+            flange_to_tcp_rot=TCP_ROT_IN_FLANGE,
+        )
+        # Residuals on the controller's joint-position feedback and on its output torque.
+        self.residual_q = np.zeros(loop.N_ARM)
+        self.residual_tau = np.zeros(loop.N_ARM)
+        self._robot_tau_prev = np.zeros(loop.N_ARM)
+        self._robot_limits = TORQUE_LIMITS_NM.astype(float).copy()
+        self._robot_max_delta = TORQUE_RATE_LIMIT_NM_S * self._dt
+        self.stats = np.zeros(loop.N_STATS)
+        self.state_steps = np.zeros(len(State), dtype=np.int64)
+        self.fault: str | None = None
+        self.success = False
+        self._trace = np.zeros((0, loop.N_TRACE))
+        self._trace_row = 0
+        self.record_trace = False
+
+    # ---- composer hooks -------------------------------------------------------------------
+
+    @property
+    def physics_steps_per_control_step(self) -> int:
+        """One composer substep per control step: the kernel runs the physics steps."""
+        return 1
+
+    @property
+    def physics_steps_per_period(self) -> int:
+        """Physics steps (1 ms) per control step (25 ms)."""
+        return self._n_physics
+
+    def after_compile(self, physics, random_state) -> None:
+        super().after_compile(physics, random_state)
+        model, data = physics.model.ptr, physics.data.ptr
+        assert list(model.jnt_qposadr[:7]) == list(range(7)), "arm joints must come first"
+
+        def sensor_slice(name: str, size: int) -> np.ndarray:
+            sensor = model.sensor(name)
+            assert sensor.dim[0] * (size // sensor.dim[0]) == size
+            adr = int(sensor.adr[0])
+            return data.sensordata[adr : adr + size]
+
+        self._model_ptr, self._data_ptr = addresses(model, data)
+        self._views = {
+            "qpos": data.qpos,
+            "qvel": data.qvel,
+            "ctrl": data.ctrl,
+            "warnings": data.warning.number,
+            "tau": sensor_slice("panda/tau1", 7),
+            "contact": sensor_slice("peg_fixture_contact", 2),
+            "tcp_pos": data.site_xpos[model.site("panda/peg/tcp").id],
+            "tcp_xmat": data.site_xmat[model.site("panda/peg/tcp").id],
+            "wrench": sensor_slice("panda/peg/wrist_force", 6),
+        }
+        assert (
+            model.sensor("panda/peg/wrist_torque").adr[0]
+            == model.sensor("panda/peg/wrist_force").adr[0] + 3
+        )
+
+    def initialize_episode(self, physics, random_state) -> None:
+        super().initialize_episode(physics, random_state)
+        self.controller.reset(HOME_Q_RAD)
+        self.fsm.reset(HOME_Q_RAD, 0.0)
+        self.residual_q[:] = 0.0
+        self.residual_tau[:] = 0.0
+        self._robot_tau_prev[:] = 0.0
+        self.stats[:] = 0.0
+        self.state_steps[:] = 0
+        self.fault = None
+        self.success = False
+        self._trace_row = 0
+
+    def before_step(self, physics, action, random_state) -> None:
+        v = self._views
+        setpoint = self.fsm.tick(physics.data.time, v["qpos"][:7].copy(), v["wrench"][:3].copy())
+        if setpoint is not None:
+            self.controller.set_target(setpoint)
+
+    def run_physics(self, physics, n_steps: int | None = None) -> None:
+        """Run the physics steps of one control period (``n_steps``, default 25).
+
+        Raises:
+            dm_control.rl.control.PhysicsError: a MuJoCo warning or a non-finite state;
+                ``self.fault`` says which. Composer then ends the episode as a failure.
+        """
+        if self.fsm.finished:
+            return
+        n = self._n_physics if n_steps is None else n_steps
+        v = self._views
+        state = int(self.fsm.state)
+        status, done, self._trace_row = loop.run_period(
+            self._model_ptr,
+            self._data_ptr,
+            v["qpos"],
+            v["qvel"],
+            v["ctrl"],
+            float(physics.data.time),
+            v["warnings"],
+            v["tau"],
+            v["contact"],
+            v["tcp_pos"],
+            v["tcp_xmat"],
+            v["wrench"],
+            self.controller.state,
+            self.residual_q,
+            self.residual_tau,
+            self._robot_tau_prev,
+            self._robot_limits,
+            self._robot_max_delta,
+            n,
+            self._dt,
+            self.stats,
+            self._trace,
+            self._trace_row,
+            state,
+        )
+        self.state_steps[state] += done
+        if status != loop.STATUS_OK:
+            self.fault = {
+                loop.STATUS_WARNING: "mujoco warning",
+                loop.STATUS_NONFINITE: "non-finite state",
+            }[status]
+            raise control.PhysicsError(f"physics fault in {self.fsm.state.label}: {self.fault}")
+
+    def get_reward(self, physics) -> float:
+        reward = super().get_reward(physics)
+        if reward > 0:
+            self.success = True
+        return reward
+
+    def should_terminate_episode(self, physics) -> bool:
+        return self.success or self.fsm.finished or self.fault is not None
+
+    # ---- traces ---------------------------------------------------------------------------
+
+    def start_trace(self, max_steps: int) -> None:
+        """Record one row per physics step (columns :data:`rfl.sim.loop.TRACE_COLUMNS`)."""
+        self._trace = np.zeros((max_steps, loop.N_TRACE))
+        self._trace_row = 0
+
+    def trace(self) -> np.ndarray:
+        """The rows recorded since the episode started, shape (steps, N_TRACE)."""
+        return self._trace[: self._trace_row].copy()
+
+
+class InsertionEnvironment(composer.Environment):
+    """A composer environment whose one substep per control step is the 1 kHz kernel."""
+
+    def _substep(self, action) -> None:
+        self._hooks.before_substep(self._physics_proxy, action, self._random_state)
+        self._task.run_physics(self._physics_proxy)
+        self._hooks.after_substep(self._physics_proxy, self._random_state)

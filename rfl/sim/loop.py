@@ -1,0 +1,144 @@
+"""The 1 kHz loop: one numba kernel runs all physics steps of a 40 Hz control period.
+
+Per physics step (DESIGN.md §1), with no Python in between::
+
+    q, dq, tau  = qpos[:7], qvel[:7], measured joint torques     # o1
+    tau_c       = f(q + d_q, dq, tau)                             # the black-box controller
+    tau_cmd     = robot_limits(tau_c + d_tau)                     # +-limits, 1000 Nm/s
+    ctrl = tau_cmd;  mj_step2;  mj_step1                          # kinematics stay current
+
+``d_q`` (7,) is a residual on the joint-position feedback and ``d_tau`` (7,) a residual on
+the effort; they are zero without a residual policy, and then the result is bit-for-bit
+the controller's. The step order (``mj_step2`` then ``mj_step1``) is dm_control's
+"legacy step": after each step, positions, sensors and contacts describe the new state.
+
+The kernel also keeps the episode's statistics (worst peg-fixture penetration from the
+contact sensor, largest |torque|, largest torque rate) and, when asked, writes one trace
+row per step. It stops early and reports a fault on a MuJoCo warning or a non-finite
+state, so a diverged simulation ends the episode as a failure.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from rfl.control.impedance import impedance_step, limit_torque
+from rfl.sim.libmujoco import mj_step1, mj_step2
+
+N_ARM = 7
+
+STATUS_OK = 0
+STATUS_WARNING = 1
+STATUS_NONFINITE = 2
+
+# Indices of the episode statistics array.
+STAT_MAX_PENETRATION_M = 0
+STAT_MAX_ABS_TORQUE_NM = 1
+STAT_MAX_TORQUE_RATE_NM_S = 2
+STAT_PHYSICS_STEPS = 3
+N_STATS = 4
+
+# Trace columns: t, state, q(7), dq(7), tau_cmd(7), tcp pos(3), tcp xmat(9), force(3), torque(3)
+TRACE_COLUMNS = (
+    ["t", "state"]
+    + [f"q{i}" for i in range(1, 8)]
+    + [f"dq{i}" for i in range(1, 8)]
+    + [f"tau_cmd{i}" for i in range(1, 8)]
+    + ["tcp_x", "tcp_y", "tcp_z"]
+    + [f"tcp_r{i}{j}" for i in range(3) for j in range(3)]
+    + ["force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z"]
+)
+N_TRACE = len(TRACE_COLUMNS)
+
+
+@numba.njit(cache=True)
+def run_period(
+    model_ptr,
+    data_ptr,
+    qpos,
+    qvel,
+    ctrl,
+    t0,
+    warning_numbers,
+    tau_measured,
+    contact_sensor,
+    tcp_pos,
+    tcp_xmat,
+    wrench_sensor,
+    controller,
+    d_q,
+    d_tau,
+    robot_tau_prev,
+    robot_limits,
+    robot_max_delta,
+    n_steps,
+    dt,
+    stats,
+    trace,
+    trace_row,
+    state_code,
+):
+    """Run ``n_steps`` physics steps; returns (status, steps done, next trace row).
+
+    Array arguments are views into the MuJoCo data (``qpos``, ``qvel``, ``ctrl``,
+    ``warning_numbers``, sensor slices) or the controller's and residual's state; ``t0``
+    is the simulation time at the first step, s. ``trace`` is (rows, N_TRACE) or (0, N_TRACE) for no
+    trace.
+    """
+    q_ctrl = np.empty(N_ARM)
+    tau_c = np.empty(N_ARM)
+    tau_cmd = np.empty(N_ARM)
+    warnings_before = 0
+    for k in range(warning_numbers.shape[0]):
+        warnings_before += warning_numbers[k]
+    record = trace.shape[0] > 0
+    for step in range(n_steps):
+        q = qpos[:N_ARM]
+        dq = qvel[:N_ARM]
+        for i in range(N_ARM):
+            q_ctrl[i] = q[i] + d_q[i]
+        impedance_step(controller, q_ctrl, dq, tau_measured, tau_c)
+        for i in range(N_ARM):
+            tau_c[i] += d_tau[i]
+        limit_torque(tau_c, robot_tau_prev, robot_limits, robot_max_delta, tau_cmd)
+        max_rate = 0.0
+        for i in range(N_ARM):
+            rate = abs(tau_cmd[i] - robot_tau_prev[i]) / dt
+            if rate > max_rate:
+                max_rate = rate
+            robot_tau_prev[i] = tau_cmd[i]
+            ctrl[i] = tau_cmd[i]
+            if abs(tau_cmd[i]) > stats[STAT_MAX_ABS_TORQUE_NM]:
+                stats[STAT_MAX_ABS_TORQUE_NM] = abs(tau_cmd[i])
+        if max_rate > stats[STAT_MAX_TORQUE_RATE_NM_S]:
+            stats[STAT_MAX_TORQUE_RATE_NM_S] = max_rate
+        if record and trace_row < trace.shape[0]:
+            row = trace[trace_row]
+            row[0] = t0 + step * dt
+            row[1] = state_code
+            for i in range(N_ARM):
+                row[2 + i] = q[i]
+                row[9 + i] = dq[i]
+                row[16 + i] = tau_cmd[i]
+            for i in range(3):
+                row[23 + i] = tcp_pos[i]
+            for i in range(9):
+                row[26 + i] = tcp_xmat[i]
+            for i in range(6):
+                row[35 + i] = wrench_sensor[i]
+            trace_row += 1
+        mj_step2(model_ptr, data_ptr)
+        mj_step1(model_ptr, data_ptr)
+        stats[STAT_PHYSICS_STEPS] += 1
+        if contact_sensor[0] > 0.0 and -contact_sensor[1] > stats[STAT_MAX_PENETRATION_M]:
+            stats[STAT_MAX_PENETRATION_M] = -contact_sensor[1]
+        warnings_now = 0
+        for k in range(warning_numbers.shape[0]):
+            warnings_now += warning_numbers[k]
+        if warnings_now != warnings_before:
+            return STATUS_WARNING, step + 1, trace_row
+        for i in range(N_ARM):
+            if not (np.isfinite(qpos[i]) and np.isfinite(qvel[i])):
+                return STATUS_NONFINITE, step + 1, trace_row
+    return STATUS_OK, n_steps, trace_row
