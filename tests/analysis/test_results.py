@@ -1,0 +1,466 @@
+"""Collecting runs: loading, every check, refusals naming the problem, allow flags, the CLI."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rfl.analysis import results
+from rfl.analysis.results import ResultsError, collect
+from rfl.collect import main as collect_main
+from rfl.errors import RflError
+
+VARIANTS = ("hybrid", "effort")
+UNCERTAINTIES = ("position", "both")
+SEEDS = (0, 1, 2)
+EVAL_EPISODES = (0, 50, 100, 150, 200)
+ZERO_SHOT_SUCCESS = 0.2
+PACKAGES = {"numpy": "2.4.6", "torch": "2.13.0", "mujoco": "3.3.0"}
+
+
+def curve(variant: str, seed: int, episodes: Sequence[int]) -> np.ndarray:
+    """Synthetic success rates: the controller's zero-shot rate, rising per variant."""
+    e = np.asarray(episodes, dtype=float)
+    top = 0.9 if variant == "hybrid" else 0.6
+    rise = (top - ZERO_SHOT_SUCCESS) * (1.0 - np.exp(-e / 80.0))
+    noise = 0.05 * np.sin(1.0 + seed + e / 37.0) * (e > 0)
+    return np.clip(ZERO_SHOT_SUCCESS + rise + noise, 0.0, 1.0)
+
+
+def write_run(
+    run_dir: Path,
+    *,
+    variant: str,
+    uncertainty: str,
+    seed: int,
+    episodes: Sequence[int] = EVAL_EPISODES,
+    commit: str = "abc123",
+    dirty: bool = False,
+    packages: dict[str, str] | None = None,
+    done: bool = True,
+    n_envs: int = 2,
+) -> Path:
+    """One run directory in the format of ``python -m rfl.run``."""
+    run_dir.mkdir(parents=True)
+    run_id = f"{variant}-{uncertainty}-s{seed}"
+    rows = []
+    for split in ("train", "eval"):
+        for ep, sr in zip(episodes, curve(variant, seed, episodes), strict=True):
+            rows.append(
+                {
+                    "run_id": run_id,
+                    "seed": seed,
+                    "config_hash": "0123",  # digits only: must stay a string
+                    "variant": variant,
+                    "uncertainty": uncertainty,
+                    "episode": ep,
+                    "learning_steps": ep * 10,
+                    "env_steps": ep * 400,
+                    "split": split,
+                    "success_rate": sr if split == "eval" else min(1.0, sr + 0.05),
+                    "pos_std": 0.016 if uncertainty == "position" else 0.015,
+                    "ori_std": 0.0 if uncertainty == "position" else 0.1,
+                    "wall_s": 1.5 * ep,
+                }
+            )
+    pd.DataFrame(rows).to_csv(run_dir / "metrics.csv", index=False)
+    cur = []
+    for env in range(n_envs):
+        pos = 0.007 if uncertainty != "orientation" else 0.0
+        ori = 0.05 if uncertainty != "position" else 0.0
+        for k, ep in enumerate(range(0, max(episodes) + 1, 25)):
+            change = 1 if (k + env + seed) % 3 else -1
+            pos = max(0.0, pos + 0.001 * change) if pos > 0 else 0.0
+            ori = max(0.0, ori + 0.01 * change) if ori > 0 else 0.0
+            cur.append(
+                {
+                    "env_id": env,
+                    "episode": ep,
+                    "success_rate": 0.65 + 0.1 * change,
+                    "pos_std": pos,
+                    "ori_std": ori,
+                    "change": change,
+                }
+            )
+    pd.DataFrame(cur).to_csv(run_dir / "curriculum.csv", index=False)
+    provenance = {
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "packages": packages or dict(PACKAGES),
+        "seed": seed,
+        "threads": {"torch": 1},
+        "platform": "Linux-x86_64",
+        "config_hash": "0123",
+    }
+    (run_dir / "provenance.json").write_text(json.dumps(provenance))
+    (run_dir / "config.yaml").write_text(f"seed: {seed}\nvariant: {variant}\n")
+    if done:
+        (run_dir / "DONE").write_text("")
+    return run_dir
+
+
+def make_sweep(
+    root: Path,
+    variants: Sequence[str] = VARIANTS,
+    uncertainties: Sequence[str] = UNCERTAINTIES,
+    seeds: Sequence[int] = SEEDS,
+) -> Path:
+    """A finished, clean sweep: ``root/<uncertainty>/<variant>/seed_<s>/``."""
+    for unc in uncertainties:
+        for variant in variants:
+            for seed in seeds:
+                write_run(
+                    root / unc / variant / f"seed_{seed}",
+                    variant=variant,
+                    uncertainty=unc,
+                    seed=seed,
+                )
+    return root
+
+
+@pytest.fixture
+def sweep(tmp_path: Path) -> Path:
+    return make_sweep(tmp_path / "sweep")
+
+
+def n_runs() -> int:
+    return len(VARIANTS) * len(UNCERTAINTIES) * len(SEEDS)
+
+
+# --- loading ------------------------------------------------------------------------------
+
+
+def test_find_runs_at_any_depth(sweep: Path):
+    runs = results.find_runs(sweep)
+    assert len(runs) == n_runs()
+    assert all((r / "metrics.csv").is_file() for r in runs)
+
+
+def test_find_runs_on_missing_dir_names_it(tmp_path: Path):
+    with pytest.raises(ResultsError, match="nope"):
+        results.find_runs(tmp_path / "nope")
+
+
+def test_load_metrics_adds_run_dir_and_keeps_strings(sweep: Path):
+    df = results.load_metrics(sweep)
+    assert len(df) == n_runs() * 2 * len(EVAL_EPISODES)
+    assert df["run_dir"].nunique() == n_runs()
+    assert set(df["run_dir"]) >= {"position/hybrid/seed_0", "both/effort/seed_2"}
+    assert (df["config_hash"] == "0123").all()
+    assert df["finished"].all()
+    zero_shot = df[(df["episode"] == 0) & (df["split"] == "eval")]
+    assert zero_shot["success_rate"].to_numpy() == pytest.approx(ZERO_SHOT_SUCCESS)
+
+
+def test_load_metrics_names_a_missing_column(sweep: Path):
+    path = sweep / "both" / "effort" / "seed_1" / "metrics.csv"
+    pd.read_csv(path).drop(columns=["ori_std"]).to_csv(path, index=False)
+    with pytest.raises(ResultsError, match=r"seed_1.*ori_std"):
+        results.load_metrics(sweep)
+
+
+def test_load_metrics_refuses_a_run_mixing_seeds(sweep: Path):
+    path = sweep / "both" / "effort" / "seed_1" / "metrics.csv"
+    df = pd.read_csv(path)
+    df.loc[0, "seed"] = 7
+    df.to_csv(path, index=False)
+    with pytest.raises(ResultsError, match="mixes seed"):
+        results.load_metrics(sweep)
+
+
+def test_load_curriculum_carries_run_identity(sweep: Path):
+    cur = results.load_curriculum(sweep)
+    assert cur.groupby("run_dir").ngroups == n_runs()
+    assert set(cur["variant"]) == set(VARIANTS)
+    assert set(cur["env_id"]) == {0, 1}
+
+
+def test_load_provenance_keyed_like_metrics(sweep: Path):
+    prov = results.load_provenance(sweep)
+    assert set(prov) == set(results.load_metrics(sweep)["run_dir"])
+    assert prov["position/hybrid/seed_0"]["git_commit"] == "abc123"
+
+
+def test_results_error_is_an_rfl_error():
+    assert issubclass(ResultsError, RflError)
+
+
+# --- collect: clean sweep -----------------------------------------------------------------
+
+
+def test_collect_writes_table_curriculum_and_provenance(sweep: Path, tmp_path: Path):
+    out = tmp_path / "out" / "results.csv"
+    got = collect(sweep, out=out)
+    assert got.issues == []
+    assert got.written == [
+        out,
+        out.with_name("results_curriculum.csv"),
+        out.with_name("results_provenance.json"),
+    ]
+    table, curriculum = results.load_results(out)
+    assert len(table) == n_runs() * 2 * len(EVAL_EPISODES)
+    assert table["config_hash"].eq("0123").all()
+    assert curriculum is not None and curriculum["run_dir"].nunique() == n_runs()
+    prov = json.loads(out.with_name("results_provenance.json").read_text())
+    assert prov["git_commits"] == {"abc123": n_runs()}
+    assert prov["packages"] == PACKAGES
+    assert prov["git_dirty_runs"] == []
+    assert prov["seeds"]["hybrid/position"] == list(SEEDS)
+    assert len(prov["runs"]) == n_runs()
+
+
+def test_collect_default_out_is_in_the_sweep(sweep: Path):
+    got = collect(sweep)
+    assert (sweep / "results.csv").is_file()
+    assert got.written[0] == sweep / "results.csv"
+    # Collecting again does not mistake the results table for a run.
+    assert len(results.find_runs(sweep)) == n_runs()
+
+
+def test_collect_in_memory_writes_nothing(sweep: Path):
+    got = collect(sweep, write=False)
+    assert got.written == []
+    assert not (sweep / "results.csv").exists()
+
+
+# --- collect: refusals ---------------------------------------------------------------------
+
+
+def refusal(sweep: Path, **kw) -> ResultsError:
+    with pytest.raises(ResultsError) as info:
+        collect(sweep, **kw)
+    assert not (sweep / "results.csv").exists()
+    return info.value
+
+
+def test_refuses_duplicate_seeds_naming_them(sweep: Path):
+    shutil.copytree(sweep / "both" / "hybrid" / "seed_1", sweep / "both" / "hybrid" / "again")
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["duplicates"]
+    msg = str(err)
+    assert "variant 'hybrid', uncertainty 'both', seed 1" in msg
+    assert "both/hybrid/again" in msg and "both/hybrid/seed_1" in msg
+    assert "--allow-duplicates" in msg
+
+
+def test_duplicates_are_not_allowed_by_other_flags(sweep: Path):
+    shutil.copytree(sweep / "both" / "hybrid" / "seed_1", sweep / "both" / "hybrid" / "again")
+    others = [k for k in results.ALLOW_FLAGS if k != "duplicates"]
+    err = refusal(sweep, allow=others)
+    assert [i.kind for i in err.issues] == ["duplicates"]
+    got = collect(sweep, allow=["duplicates"])
+    assert got.metrics["run_dir"].nunique() == n_runs() + 1
+    allowed = json.loads((sweep / "results_provenance.json").read_text())["allowed_issues"]
+    assert allowed[0]["kind"] == "duplicates"
+
+
+def test_refuses_a_gap_in_the_seeds(sweep: Path):
+    shutil.rmtree(sweep / "position" / "effort" / "seed_1")
+    err = refusal(sweep)
+    assert {i.kind for i in err.issues} == {"missing_seeds"}
+    msg = str(err)
+    assert "variant 'effort', uncertainty 'position' lacks seed(s) {1} of 0..2" in msg
+    assert "different seed sets" in msg
+
+
+def test_refuses_variants_with_different_seed_sets(sweep: Path):
+    write_run(sweep / "both" / "hybrid" / "seed_3", variant="hybrid", uncertainty="both", seed=3)
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["missing_seeds"]
+    assert "'effort'/'both' lacks {3}" in str(err)
+    assert "'hybrid'/'both' lacks" not in str(err)
+
+
+def test_refuses_mixed_commits_naming_both(sweep: Path):
+    shutil.rmtree(sweep / "both" / "effort" / "seed_2")
+    write_run(
+        sweep / "both" / "effort" / "seed_2",
+        variant="effort",
+        uncertainty="both",
+        seed=2,
+        commit="def456",
+    )
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["mixed_commits"]
+    assert "abc123" in str(err) and "def456" in str(err)
+    got = collect(sweep, allow=["--allow-mixed-commits"])
+    assert got.provenance["git_commits"] == {"abc123": n_runs() - 1, "def456": 1}
+
+
+def test_refuses_dirty_trees_and_mixed_versions(sweep: Path):
+    shutil.rmtree(sweep / "position" / "hybrid" / "seed_0")
+    write_run(
+        sweep / "position" / "hybrid" / "seed_0",
+        variant="hybrid",
+        uncertainty="position",
+        seed=0,
+        dirty=True,
+        packages={**PACKAGES, "torch": "2.12.0"},
+    )
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["dirty", "mixed_versions"]
+    assert "position/hybrid/seed_0" in str(err)
+    assert "package 'torch' has versions 2.12.0 (1 run(s)), 2.13.0" in str(err)
+    got = collect(sweep, allow=["dirty", "mixed_versions"])
+    assert got.provenance["packages"]["torch"] == ["2.12.0", "2.13.0"]
+
+
+def test_refuses_unfinished_runs_naming_them(sweep: Path):
+    (sweep / "both" / "effort" / "seed_0" / "DONE").unlink()
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["unfinished"]
+    assert "both/effort/seed_0" in str(err) and "DONE" in str(err)
+    got = collect(sweep, allow=["unfinished"])
+    assert not got.metrics.loc[got.metrics["run_dir"] == "both/effort/seed_0", "finished"].any()
+
+
+def test_refuses_missing_provenance(sweep: Path):
+    (sweep / "both" / "effort" / "seed_0" / "provenance.json").unlink()
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["missing_provenance"]
+    collect(sweep, allow=["missing_provenance"])
+
+
+def test_every_problem_is_listed_at_once(sweep: Path):
+    (sweep / "both" / "effort" / "seed_0" / "DONE").unlink()
+    shutil.rmtree(sweep / "position" / "effort" / "seed_1")
+    err = refusal(sweep)
+    assert {i.kind for i in err.issues} == {"unfinished", "missing_seeds"}
+    # Allowing one kind still refuses for the other.
+    err = refusal(sweep, allow=["unfinished"])
+    assert {i.kind for i in err.issues} == {"missing_seeds"}
+
+
+def test_unknown_allow_kind_is_rejected(sweep: Path):
+    with pytest.raises(ValueError, match="everything"):
+        collect(sweep, allow=["everything"])
+
+
+# --- check_results directly -----------------------------------------------------------------
+
+
+def test_check_results_on_a_clean_sweep_is_empty(sweep: Path):
+    assert results.check_results(results.load_metrics(sweep), results.load_provenance(sweep)) == []
+
+
+# --- summaries ------------------------------------------------------------------------------
+
+
+def test_align_curves_exact_schedule(sweep: Path):
+    df = results.load_metrics(sweep)
+    g = df[(df["variant"] == "hybrid") & (df["uncertainty"] == "both") & (df["split"] == "eval")]
+    episodes, scores, runs = results.align_curves(g)
+    assert list(episodes) == list(EVAL_EPISODES)
+    assert scores.shape == (len(SEEDS), len(EVAL_EPISODES))
+    assert len(runs) == len(SEEDS)
+
+
+def test_align_curves_bins_different_schedules_and_drops_incomplete_bins():
+    rows = pd.DataFrame(
+        {
+            "run_dir": ["a"] * 4 + ["b"] * 3,
+            "episode": [0, 50, 100, 150, 0, 48, 97],
+            "success_rate": [0.1, 0.3, 0.5, 0.7, 0.2, 0.4, 0.6],
+        }
+    )
+    episodes, scores, runs = results.align_curves(rows)
+    assert list(episodes) == [0, 50, 100]  # 150: run b never got there
+    assert runs == ["a", "b"]
+    np.testing.assert_allclose(scores, [[0.1, 0.3, 0.5], [0.2, 0.4, 0.6]])
+
+
+def test_episode_bins():
+    got = results.episode_bins(np.array([0, 1, 50, 51, 100]), 50)
+    assert list(got) == [0, 50, 50, 100, 100]
+
+
+def test_summarize_curves_mean_matches_hand_computation(sweep: Path):
+    df = results.load_metrics(sweep)
+    s = results.summarize_curves(df, std_factor=0.25)
+    assert len(s) == len(VARIANTS) * len(UNCERTAINTIES) * len(EVAL_EPISODES)
+    row = s[(s["variant"] == "effort") & (s["uncertainty"] == "position") & (s["episode"] == 100)]
+    values = [curve("effort", seed, [100])[0] for seed in SEEDS]
+    assert row["center"].item() == pytest.approx(np.mean(values))
+    assert row["upper"].item() - row["center"].item() == pytest.approx(0.25 * np.std(values))
+    assert s.loc[s["episode"] == 0, "center"].to_numpy() == pytest.approx(ZERO_SHOT_SUCCESS)
+
+
+def test_summarize_curves_iqm_needs_rng_and_gives_intervals(sweep: Path):
+    df = results.load_metrics(sweep)
+    with pytest.raises(ValueError, match="rng"):
+        results.summarize_curves(df, statistic="iqm")
+    s = results.summarize_curves(df, statistic="iqm", n_bootstrap=200, rng=np.random.default_rng(0))
+    assert (s["lower"] <= s["center"] + 1e-12).all() and (s["center"] <= s["upper"] + 1e-12).all()
+
+
+def test_summarize_curves_unknown_split(sweep: Path):
+    with pytest.raises(ResultsError, match="split 'test'"):
+        results.summarize_curves(results.load_metrics(sweep), split="test")
+
+
+def test_summarize_curriculum_holds_steps_and_averages(sweep: Path):
+    s = results.summarize_curriculum(results.load_curriculum(sweep))
+    assert set(s["quantity"]) == {"pos_std", "ori_std"}
+    pos = s[(s["uncertainty"] == "position") & (s["quantity"] == "pos_std")]
+    assert pos["n_histories"].unique().tolist() == [len(SEEDS) * 2]
+    ori = s[(s["uncertainty"] == "position") & (s["quantity"] == "ori_std")]
+    assert (ori["center"] == 0.0).all()
+    assert (pos["center"] > 0.0).all()
+
+
+def test_hold_is_a_step_function():
+    got = results._hold(np.array([0, 10, 20]), np.array([1.0, 2.0, 3.0]), np.array([0, 5, 10, 25]))
+    assert list(got) == [1.0, 1.0, 2.0, 3.0]
+
+
+def test_table1_data_matches_the_paper():
+    t = results.table1_data()
+    assert list(t.columns) == ["position", "orientation", "both"]
+    assert t.loc[("pos_std_m", "eval")].tolist() == pytest.approx([0.016, 0.0, 0.015])
+    assert t.loc[("ori_std_rad", "initial")].tolist() == pytest.approx([0.0, 0.05, 0.05])
+    assert t.loc[("ori_std_rad", "eval")].tolist() == pytest.approx([0.0, 0.15, 0.1])
+    assert t.loc[("success_rate_bounds", "")].tolist() == [(0.6, 0.7)] * 3
+
+
+# --- the CLI ---------------------------------------------------------------------------------
+
+
+def test_cli_collect_writes_and_summarises(sweep: Path, capsys):
+    assert collect_main([str(sweep)]) == 0
+    out = capsys.readouterr().out
+    assert f"runs: {n_runs()}" in out
+    assert "hybrid / position: 3 seed(s) {0, 1, 2}" in out
+    assert "problems: none" in out
+    assert f"wrote {sweep / 'results.csv'}" in out
+
+
+def test_cli_collect_refuses_with_exit_1(sweep: Path, capsys):
+    (sweep / "both" / "effort" / "seed_0" / "DONE").unlink()
+    assert collect_main([str(sweep)]) == 1
+    captured = capsys.readouterr()
+    assert "both/effort/seed_0" in captured.err and "--allow-unfinished" in captured.err
+    assert f"runs: {n_runs()}" in captured.out
+    assert not (sweep / "results.csv").exists()
+    assert collect_main([str(sweep), "--allow-unfinished", "--out", str(sweep / "r.csv")]) == 0
+    assert (sweep / "r.csv").is_file() and (sweep / "r_provenance.json").is_file()
+    assert "problems accepted: 1" in capsys.readouterr().out
+
+
+def test_cli_collect_missing_dir_exit_2(tmp_path: Path, capsys):
+    assert collect_main([str(tmp_path / "nowhere")]) == 2
+    assert "nowhere" in capsys.readouterr().err
+
+
+def test_cli_collect_help_lists_allow_flags(capsys):
+    with pytest.raises(SystemExit) as info:
+        collect_main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for kind in results.ALLOW_FLAGS:
+        assert results.allow_flag(kind) in out
