@@ -11,6 +11,12 @@ Figures (name: meaning):
 - ``composer_substep_ratio``: ``composer_substep_us / mj_step_us``.
 - ``render_hand_camera_ms``: one 84x84 RGB frame of the hand camera (``MUJOCO_GL``, shadows,
   reflections and skybox off).
+- ``physics_step_ratio`` (``_adaptive``): one whole controller-only episode at
+  ``uncertainty=none``, stepped through ``env.step`` (state machine, composer, the 1 kHz
+  kernel with the controller), over the replay of the same physics steps with the recorded
+  torques through ``mujoco.rollout`` (C, no Python per step). ``episode_step_us`` and
+  ``rollout_step_us`` are the two per physics step.
+- ``fk_jacobian_us``, ``ik_dls_us``: the controller's kinematic model, per call.
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
 """
@@ -108,6 +114,63 @@ def bench_render(cfg: DictConfig) -> dict[str, float]:
     per_frame = _best_of(frames)
     renderer.close()
     return {"render_hand_camera_ms": per_frame * 1e3}
+
+
+def _episode_vs_rollout(cfg: DictConfig, repeats: int = 5) -> tuple[float, float, int]:
+    """Best wall time of one whole episode's stepping and of its ``mujoco.rollout`` replay.
+
+    Returns (episode seconds, replay seconds, physics steps). The episode is stepped
+    through ``env.step`` (state machine, composer and the 1 kHz kernel); the replay runs
+    the same number of physics steps from the same initial state with the recorded
+    torques, in C with no Python per step.
+    """
+    from mujoco import rollout
+
+    from rfl.sim import build_env, loop
+
+    env = build_env(cfg)
+    zero = np.zeros(env.action_spec().shape)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    best_episode = best_replay = float("inf")
+    for _ in range(repeats):  # interleaved, so both see the same machine load
+        timestep = env.reset()
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        initial = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, initial, spec)
+        env.task.start_trace()
+        t0 = time.perf_counter()
+        while not timestep.last():
+            timestep = env.step(zero)
+        best_episode = min(best_episode, time.perf_counter() - t0)
+        trace = env.task.trace()
+        first = loop.TRACE_COLUMNS.index("tau_cmd1")
+        control = np.ascontiguousarray(trace[:, first : first + 7])
+        replay_data = mujoco.MjData(model)
+        for _ in range(2):
+            t0 = time.perf_counter()
+            rollout.rollout(model, replay_data, initial[None], control[None])
+            best_replay = min(best_replay, time.perf_counter() - t0)
+    return best_episode, best_replay, len(control)
+
+
+@bench("control")
+def bench_control(cfg: DictConfig) -> dict[str, float]:
+    """Controller-only episodes at uncertainty=none against their mujoco.rollout replay."""
+    from rfl.config import compose_config
+    from rfl.control.kinematics import kinematics_figures
+
+    figures: dict[str, float] = {}
+    for controller in ("impedance", "adaptive"):
+        ccfg = compose_config(["uncertainty=none", f"controller={controller}"])
+        episode_s, replay_s, steps = _episode_vs_rollout(ccfg)
+        suffix = "" if controller == "impedance" else "_adaptive"
+        figures[f"physics_step_ratio{suffix}"] = episode_s / replay_s
+        figures[f"episode_step_us{suffix}"] = episode_s / steps * 1e6
+        figures[f"rollout_step_us{suffix}"] = replay_s / steps * 1e6
+    kin = kinematics_figures()
+    figures["fk_jacobian_us"] = kin["fk_jacobian_us"]
+    figures["ik_dls_us"] = kin["ik_dls_us"]
+    return figures
 
 
 def _header() -> dict[str, object]:

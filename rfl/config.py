@@ -84,6 +84,33 @@ class ControllerConfig:
 
 
 @dataclass
+class ResidualConfig:
+    """The ``residual`` group (rfl/residual): the mode, its action scale, where it acts.
+
+    Attributes:
+        name: none, effort, wrench, joint_feedback, pose_feedback, hybrid or scratch.
+        scale: per action dimension, in the mode's units (Nm, N, rad, m).
+        states: state-machine states in which the policy acts.
+        buffer_steps: physics steps (1 ms) of controller alone at the end of
+            move_to_preinsert, before its goal check (paper §V-B).
+    """
+
+    name: str = "none"
+    scale: list[float] = field(default_factory=list)
+    states: list[str] = field(default_factory=lambda: ["search_hole", "insertion"])
+    buffer_steps: int = 0
+
+
+@dataclass
+class PolicyConfig:
+    """``rfl.evaluate``'s policy: zero, random, constant (``value``) or checkpoint (``path``)."""
+
+    name: str = "zero"
+    value: Any = 0.0
+    path: str | None = None
+
+
+@dataclass
 class RflConfig:
     """The root config."""
 
@@ -93,14 +120,30 @@ class RflConfig:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     fsm: FsmConfig = field(default_factory=FsmConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    residual: ResidualConfig = field(default_factory=ResidualConfig)
+
+
+@dataclass
+class EvaluateConfig(RflConfig):
+    """``python -m rfl.evaluate``: the root config plus the evaluation's own keys."""
+
+    episodes: int = 50
+    trace: bool = False
+    video: bool = False
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
 
 
 def register_configs() -> None:
     """Register the schemas in Hydra's ConfigStore (idempotent)."""
     cs = ConfigStore.instance()
     cs.store(name="rfl_schema", node=RflConfig)
+    cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(group="uncertainty", name="uncertainty_schema", node=UncertaintyConfig)
     cs.store(group="controller", name="controller_schema", node=ControllerConfig)
+    cs.store(group="world", name="world_schema", node=WorldConfig)
+    cs.store(group="fsm", name="fsm_schema", node=FsmConfig)
+    cs.store(group="residual", name="residual_schema", node=ResidualConfig)
+    cs.store(group="policy", name="policy_schema", node=PolicyConfig)
     register_curriculum(cs)
 
 
@@ -177,6 +220,7 @@ def validate(cfg: DictConfig) -> None:
         )
     _validate_controller(cfg)
     _validate_fsm(cfg)
+    _validate_residual(cfg)
     if w.camera_size_px < 16:
         raise ConfigError("world.camera_size_px", f"must be >= 16, got {w.camera_size_px}")
 
@@ -245,3 +289,22 @@ def _validate_fsm(cfg: DictConfig) -> None:
     if missing:
         raise ConfigError("fsm.timeouts_s", f"missing a timeout for {sorted(missing)}")
     _validate_vector(cfg, "fsm.stiffness_free", 6)
+
+
+def _validate_residual(cfg: DictConfig) -> None:
+    from rfl.control.fsm import ACTIVE_STATES
+    from rfl.residual import MODES
+
+    r = cfg.residual
+    if r.name not in MODES:
+        raise ConfigError("residual.name", f"unknown mode '{r.name}'; modes: {sorted(MODES)}")
+    dim = MODES[r.name].__new__(MODES[r.name]).dim
+    _validate_vector(cfg, "residual.scale", dim)
+    labels = {s.label for s in ACTIVE_STATES}
+    for state in r.states:
+        if state not in labels:
+            raise ConfigError(
+                "residual.states", f"unknown state '{state}'; states: {sorted(labels)}"
+            )
+    if r.buffer_steps < 0:
+        raise ConfigError("residual.buffer_steps", f"must be >= 0, got {r.buffer_steps}")

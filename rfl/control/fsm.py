@@ -8,18 +8,21 @@ wrist force/torque sensor. At every tick it updates the controller's set-point.
 States (all positions are of the tcp, the peg's tip; world frame; z up):
 
 1. ``move_to_preinsert``: move along a straight line at ``approach_speed_m_s`` to a pose
-   ``preinsert_height_m`` above the nominal hole centre, the peg tilted by
-   ``preinsert_tilt_rad`` about the world y axis (so the tip leads). Goal: within
+   ``preinsert_height_m`` above the nominal hole, the peg tilted by ``preinsert_tilt_rad``
+   about the world y axis. The tilted peg's *leading point* (the lowest point of its
+   end-face rim) is aimed ``lead_margin_m`` inside the far wall of the nominal bore. Goal: within
    ``pose_tol_m`` / ``pose_tol_rad`` once the motion has ended and ``settle_s`` has passed.
 2. ``find_contact``: move down at ``contact_speed_m_s`` until the contact force exceeds
    ``contact_force_n``. Error: ``contact_travel_m`` travelled without contact.
 3. ``search_hole``: press down with ``search_force_n`` (z is force-controlled: zero
    stiffness, feed-forward force) while the xy set-point follows an Archimedean spiral
-   about the nominal hole centre, pitch ``spiral_pitch_m``, radius at most
-   ``spiral_radius_m``, at ``search_speed_m_s`` along the path. Goal: the tip has dropped
-   ``hole_detect_depth_m`` below the nominal upper face. Error: the spiral is done.
+   about the pre-insert position, pitch ``spiral_pitch_m``, radius at most
+   ``spiral_radius_m``, at ``search_speed_m_s`` along the path. Goal: the leading point
+   has dropped ``hole_detect_depth_m`` below the nominal upper face. Error: the spiral is
+   done.
 4. ``force_alignment``: keep pressing with ``align_force_n`` and rotate the peg to the
-   nominal vertical over ``align_duration_s``, soft in xy. Goal: orientation within
+   nominal vertical over ``align_duration_s`` about the leading point (which rests
+   against the bore wall), soft in xy. Goal: orientation within
    ``align_tol_rad`` of vertical.
 5. ``insertion``: press down with ``insert_force_n`` plus a sinusoidal torque about the
    tcp's x and y axes (amplitude ``wiggle_torque_nm``, ``wiggle_hz``, 90 deg apart).
@@ -88,10 +91,11 @@ class FsmConfig:
     contact_force_n: float = 3.0
     contact_travel_m: float = 0.05
     search_force_n: float = 8.0
-    search_speed_m_s: float = 0.02
+    search_speed_m_s: float = 0.03
     spiral_pitch_m: float = 0.004
-    spiral_radius_m: float = 0.010
+    spiral_radius_m: float = 0.0125
     hole_detect_depth_m: float = 0.002
+    lead_margin_m: float = 0.0015
     align_force_n: float = 8.0
     align_duration_s: float = 0.5
     align_tol_rad: float = 0.02
@@ -140,6 +144,8 @@ class InsertionStateMachine:
         kinematics: PandaKinematics,
         tool_mass_kg: float,
         flange_to_tcp_rot: np.ndarray,
+        peg_radius_m: float = 0.0125,
+        hole_radius_m: float = 0.0129,
     ) -> None:
         self.cfg = config
         self._hole = np.asarray(nominal_hole_pos_m, float)
@@ -150,6 +156,17 @@ class InsertionStateMachine:
         # Peg pointing down: tcp z along world -z; tcp x along world x.
         self._rot_down = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
         self._rot_pre = _rot_y(config.preinsert_tilt_rad) @ self._rot_down
+        # The tilted peg's leading point: the lowest point of its end-face rim, in the tcp
+        # frame (the end face is the tcp frame's z = 0 plane), and its offset in the world.
+        angles = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
+        rim = peg_radius_m * np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], 1)
+        self._lead_in_tcp = rim[np.argmin((rim @ self._rot_pre.T)[:, 2])]
+        lead_offset = self._rot_pre @ self._lead_in_tcp
+        lead_dir = lead_offset[:2] / max(np.linalg.norm(lead_offset[:2]), 1e-12)
+        # Aim the leading point just inside the far wall of the nominal bore: rotating the
+        # peg upright about it then brings the peg's axis onto the bore's axis.
+        lead_target = self._hole[:2] + (hole_radius_m - config.lead_margin_m) * lead_dir
+        self._search_center_xy = lead_target - lead_offset[:2]
         self._timeouts = {State.from_label(k): float(v) for k, v in config.timeouts_s.items()}
         self.state = State.MOVE_TO_PREINSERT
         self.error: str | None = None
@@ -162,10 +179,12 @@ class InsertionStateMachine:
         """True once the skill has ended, in success (DONE) or error (RECOVERY)."""
         return self.state in (State.DONE, State.RECOVERY)
 
-    @property
-    def preinsert_motion_end_s(self) -> float:
-        """Time after entering ``move_to_preinsert`` at which its motion ends, s."""
-        return self._motion_s
+    def preinsert_check_due(self, t_s: float) -> bool:
+        """Whether the tick at ``t_s`` checks the pre-insert goal (motion over, settled)."""
+        return (
+            self.state == State.MOVE_TO_PREINSERT
+            and t_s - self._t_enter >= self._motion_s + self.cfg.settle_s
+        )
 
     def _enter(self, state: State, t_s: float, pos: np.ndarray, rot: np.ndarray) -> None:
         self.state = state
@@ -194,7 +213,9 @@ class InsertionStateMachine:
         self.error = None
         self.contact_pos_m = pos.copy()
         self._start_pos = pos.copy()
-        self._preinsert_pos = self._hole + np.array([0.0, 0.0, self.cfg.preinsert_height_m])
+        self._preinsert_pos = np.array(
+            [*self._search_center_xy, self._hole[2] + self.cfg.preinsert_height_m]
+        )
         distance = float(np.linalg.norm(self._preinsert_pos - pos))
         self._motion_s = distance / self.cfg.approach_speed_m_s
         self._enter(State.MOVE_TO_PREINSERT, t_s, pos, rot)
@@ -238,6 +259,8 @@ class InsertionStateMachine:
             State.FORCE_ALIGNMENT: State.INSERTION,
         }
         if self.state in handover and not self.cfg.strict:
+            if self.state == State.FORCE_ALIGNMENT:
+                self._insert_xy = self._align_setpoint(self.cfg.align_duration_s).pos_m[:2]
             self._enter(handover[self.state], t_s, pos, rot)
         else:
             self._fail("timeout", t_s, pos, rot)
@@ -290,7 +313,8 @@ class InsertionStateMachine:
         radius = b * theta
         done = radius > c.spiral_radius_m
         radius = min(radius, c.spiral_radius_m)
-        return self._hole[:2] + radius * np.array([math.cos(theta), math.sin(theta)]), done
+        offset = radius * np.array([math.cos(theta), math.sin(theta)])
+        return self._search_center_xy + offset, done
 
     def _search_setpoint(self, elapsed: float) -> SetPoint:
         c = self.cfg
@@ -302,10 +326,15 @@ class InsertionStateMachine:
         pos = np.array([xy[0], xy[1], self.contact_pos_m[2]])
         return SetPoint(pos_m=pos, rot=self._rot_pre, stiffness=stiffness, wrench=wrench)
 
+    def leading_point(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """World position (3,) of the peg's leading point for the tcp pose (pos, rot), m."""
+        return pos + rot @ self._lead_in_tcp
+
     def _search_hole(self, t_s, elapsed, pos, rot, force) -> SetPoint:
         c = self.cfg
-        if pos[2] < self._hole[2] - c.hole_detect_depth_m:
+        if self.leading_point(pos, rot)[2] < self._hole[2] - c.hole_detect_depth_m:
             self._enter(State.FORCE_ALIGNMENT, t_s, pos, rot)
+            self._pivot = self.leading_point(pos, rot)
             return self._align_setpoint(0.0)
         _, done = self._spiral_xy(elapsed)
         if done:
@@ -320,7 +349,8 @@ class InsertionStateMachine:
         stiffness[0:2] = c.stiffness_insert_xy
         stiffness[2] = 0.0
         wrench = np.array([0.0, 0.0, -c.align_force_n, 0.0, 0.0, 0.0])
-        pos = self._pos_enter.copy()
+        # Rotate about the leading point, which rests against the bore's far wall.
+        pos = self._pivot - rot_target @ self._lead_in_tcp
         return SetPoint(pos_m=pos, rot=rot_target, stiffness=stiffness, wrench=wrench)
 
     def _force_alignment(self, t_s, elapsed, pos, rot, force) -> SetPoint:
@@ -329,6 +359,7 @@ class InsertionStateMachine:
             _, err_rot = self._pose_error(pos, rot, pos, self._rot_down)
             if err_rot < c.align_tol_rad:
                 self._enter(State.INSERTION, t_s, pos, rot)
+                self._insert_xy = self._align_setpoint(c.align_duration_s).pos_m[:2]
                 return self._insert_setpoint(0.0)
             if c.strict and not self._goal_checked:
                 self._fail(f"not aligned ({err_rot:.3f} rad)", t_s, pos, rot)
@@ -345,7 +376,7 @@ class InsertionStateMachine:
         wiggle_tcp = c.wiggle_torque_nm * np.array([math.sin(phase), math.cos(phase), 0.0])
         wiggle_world = self._rot_down @ wiggle_tcp
         wrench = np.concatenate([[0.0, 0.0, -c.insert_force_n], wiggle_world])
-        pos = self._pos_enter.copy()
+        pos = np.array([*self._insert_xy, self._pos_enter[2]])
         return SetPoint(pos_m=pos, rot=self._rot_down, stiffness=stiffness, wrench=wrench)
 
     def _insertion(self, t_s, elapsed, pos, rot, force) -> SetPoint:

@@ -516,7 +516,7 @@ class PandaKinematics:
 
 
 @numba.njit(cache=True)
-def _rotvec_to_mat(v: np.ndarray, out_rot: np.ndarray) -> None:
+def rotvec_to_mat(v: np.ndarray, out_rot: np.ndarray) -> None:
     """Rotation matrix (3, 3) of the rotation vector v (3,), rad (Rodrigues)."""
     th = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
     if th < 1e-12:
@@ -591,7 +591,7 @@ def kinematics_figures() -> dict[str, float]:
     rot = np.empty((3, 3))
     fk_tcp(q, DEFAULT_TCP_OFFSET_M, pos, rot)
     delta_rot = np.empty((3, 3))
-    _rotvec_to_mat(np.array([0.05, 0.05, 0.05]), delta_rot)
+    rotvec_to_mat(np.array([0.05, 0.05, 0.05]), delta_rot)
     target_pos = pos + 0.01
     target_rot = delta_rot @ rot
 

@@ -54,10 +54,7 @@ class ProbeResult:
 def _build_probe(world: DictConfig, lateral_free: bool) -> mjcf.RootElement:
     root = mjcf.RootElement(model="contact_probe")
     root.option.timestep = world.physics_timestep_s
-    root.option.cone = contact.CONE
-    root.option.impratio = contact.IMPRATIO
-    root.option.integrator = "implicitfast"
-    root.option.flag.multiccd = "enable"
+    contact.configure_options(root.option)
     root.option.gravity = [0, 0, -9.81]
     hole = Hole(
         diameter_m=world.hole_diameter_m,

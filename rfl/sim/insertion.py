@@ -24,6 +24,7 @@ from rfl.control.adaptive import AdaptiveParams
 from rfl.control.fsm import FsmConfig, InsertionStateMachine, State
 from rfl.control.impedance import CartesianImpedanceController, ImpedanceParams
 from rfl.control.kinematics import TCP_ROT_IN_FLANGE, PandaKinematics
+from rfl.residual import NonFiniteActionError, ResidualCommand, make_residual
 from rfl.sim import loop
 from rfl.sim.libmujoco import addresses
 from rfl.sim.panda import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
@@ -71,6 +72,7 @@ class InsertionTask(PegInHoleTask):
         )
         self._n_physics = round(world.control_timestep_s / world.physics_timestep_s)
         self._dt = float(world.physics_timestep_s)
+        self._max_physics_steps = round(world.time_limit_s / self._dt) + self._n_physics
         self.controller = make_controller(cfg)
         self.kinematics = PandaKinematics(world.peg_length_m)
         fsm_cfg = FsmConfig(**OmegaConf.to_container(cfg.fsm))
@@ -81,10 +83,15 @@ class InsertionTask(PegInHoleTask):
             kinematics=self.kinematics,
             tool_mass_kg=world.peg_mass_kg,
             flange_to_tcp_rot=TCP_ROT_IN_FLANGE,
+            peg_radius_m=world.peg_diameter_m / 2,
+            hole_radius_m=world.hole_diameter_m / 2,
         )
-        # Residuals on the controller's joint-position feedback and on its output torque.
-        self.residual_q = np.zeros(loop.N_ARM)
-        self.residual_tau = np.zeros(loop.N_ARM)
+        # The residual mode, the states in which the policy acts, and its current command.
+        self.residual = make_residual(cfg.residual.name, list(cfg.residual.scale))
+        self.policy_states = frozenset(State.from_label(s) for s in cfg.residual.states)
+        self.buffer_steps = int(cfg.residual.buffer_steps)
+        self.command = ResidualCommand()
+        self._buffered = False
         self._robot_tau_prev = np.zeros(loop.N_ARM)
         self._robot_limits = TORQUE_LIMITS_NM.astype(float).copy()
         self._robot_max_delta = TORQUE_RATE_LIMIT_NM_S * self._dt
@@ -140,8 +147,8 @@ class InsertionTask(PegInHoleTask):
         super().initialize_episode(physics, random_state)
         self.controller.reset(HOME_Q_RAD)
         self.fsm.reset(HOME_Q_RAD, 0.0)
-        self.residual_q[:] = 0.0
-        self.residual_tau[:] = 0.0
+        self.command.clear()
+        self._buffered = False
         self._robot_tau_prev[:] = 0.0
         self.stats[:] = 0.0
         self.state_steps[:] = 0
@@ -149,11 +156,38 @@ class InsertionTask(PegInHoleTask):
         self.success = False
         self._trace_row = 0
 
+    def action_spec(self, physics):
+        """The residual policy's action, [-1, 1]^d (see :mod:`rfl.residual`)."""
+        del physics
+        return self.residual.action_spec()
+
+    @property
+    def policy_active(self) -> bool:
+        """Whether the policy acts in the current state (``residual.states``)."""
+        return self.fsm.state in self.policy_states and self.residual.dim > 0
+
     def before_step(self, physics, action, random_state) -> None:
         v = self._views
+        if (
+            self.buffer_steps
+            and not self._buffered
+            and self.fsm.preinsert_check_due(physics.data.time)
+        ):
+            # Paper §V-B: b physics steps of controller alone (residual held, no policy
+            # inference) before the state machine checks the pre-insert goal.
+            self._buffered = True
+            self.run_physics(physics, self.buffer_steps)
         setpoint = self.fsm.tick(physics.data.time, v["qpos"][:7].copy(), v["wrench"][:3].copy())
         if setpoint is not None:
             self.controller.set_target(setpoint)
+        if self.policy_active and action is not None and len(action):
+            try:
+                self.residual.split(action, self.command)
+            except NonFiniteActionError:
+                self.command.clear()
+                self.fault = "non-finite action"
+        else:
+            self.command.clear()
 
     def run_physics(self, physics, n_steps: int | None = None) -> None:
         """Run the physics steps of one control period (``n_steps``, default 25).
@@ -162,9 +196,10 @@ class InsertionTask(PegInHoleTask):
             dm_control.rl.control.PhysicsError: a MuJoCo warning or a non-finite state;
                 ``self.fault`` says which. Composer then ends the episode as a failure.
         """
-        if self.fsm.finished:
+        if self.fsm.finished or self.fault is not None:
             return
         n = self._n_physics if n_steps is None else n_steps
+        c = self.command
         v = self._views
         state = int(self.fsm.state)
         status, done, self._trace_row = loop.run_period(
@@ -181,8 +216,13 @@ class InsertionTask(PegInHoleTask):
             v["tcp_xmat"],
             v["wrench"],
             self.controller.state,
-            self.residual_q,
-            self.residual_tau,
+            c.feedback_mode,
+            c.effort_mode,
+            c.d_q,
+            c.d_pose,
+            c.d_tau,
+            c.d_wrench,
+            self.controller.params.tcp_offset_m,
             self._robot_tau_prev,
             self._robot_limits,
             self._robot_max_delta,
@@ -212,9 +252,13 @@ class InsertionTask(PegInHoleTask):
 
     # ---- traces ---------------------------------------------------------------------------
 
-    def start_trace(self, max_steps: int) -> None:
-        """Record one row per physics step (columns :data:`rfl.sim.loop.TRACE_COLUMNS`)."""
-        self._trace = np.zeros((max_steps, loop.N_TRACE))
+    def start_trace(self, max_steps: int | None = None) -> None:
+        """Record one row per physics step (columns :data:`rfl.sim.loop.TRACE_COLUMNS`).
+
+        Call after ``env.reset()``; ``max_steps`` defaults to the episode's time limit.
+        """
+        rows = self._max_physics_steps if max_steps is None else max_steps
+        self._trace = np.zeros((rows, loop.N_TRACE))
         self._trace_row = 0
 
     def trace(self) -> np.ndarray:
@@ -223,7 +267,38 @@ class InsertionTask(PegInHoleTask):
 
 
 class InsertionEnvironment(composer.Environment):
-    """A composer environment whose one substep per control step is the 1 kHz kernel."""
+    """A composer environment whose one substep per control step is the 1 kHz kernel.
+
+    ``step`` advances one control step (25 ms). :meth:`reset_to_policy` and
+    :meth:`step_to_policy` are the policy's view: they step the controller alone through
+    the states in which the policy does not act, so every call is one policy step.
+    """
+
+    def reset_to_policy(self):
+        """Reset, then run the controller alone until the policy's first state (or the end).
+
+        Returns:
+            (timestep, control steps taken).
+        """
+        timestep = self.reset()
+        return self._advance(timestep, 0.0)
+
+    def step_to_policy(self, action):
+        """Apply ``action`` for one control step, then run to the policy's next state.
+
+        Returns:
+            (timestep with the reward summed over the control steps, control steps taken).
+        """
+        timestep = self.step(action)
+        return self._advance(timestep, timestep.reward or 0.0, steps=1)
+
+    def _advance(self, timestep, reward: float, steps: int = 0):
+        zero = np.zeros(self.action_spec().shape)
+        while not timestep.last() and not self._task.policy_active:
+            timestep = self.step(zero)
+            reward += timestep.reward or 0.0
+            steps += 1
+        return timestep._replace(reward=reward), steps
 
     def _substep(self, action) -> None:
         self._hooks.before_substep(self._physics_proxy, action, self._random_state)

@@ -3,14 +3,19 @@
 Per physics step (DESIGN.md §1), with no Python in between::
 
     q, dq, tau  = qpos[:7], qvel[:7], measured joint torques     # o1
-    tau_c       = f(q + d_q, dq, tau)                             # the black-box controller
-    tau_cmd     = robot_limits(tau_c + d_tau)                     # +-limits, 1000 Nm/s
+    q_f         = q + d_q                  (joint feedback)       # what f reads
+                | IK(FK(q) + d_pose)       (pose feedback, DLS warm-started at q)
+    tau_c       = f(q_f, dq, tau)                                 # the black-box controller
+    tau_c      += d_tau                    (joint effort)
+                | J(q)^T d_wrench          (wrench)
+    tau_c       = d_tau                    (scratch: the policy replaces f)
+    tau_cmd     = robot_limits(tau_c)                             # +-limits, 1000 Nm/s
     ctrl = tau_cmd;  mj_step2;  mj_step1                          # kinematics stay current
 
-``d_q`` (7,) is a residual on the joint-position feedback and ``d_tau`` (7,) a residual on
-the effort; they are zero without a residual policy, and then the result is bit-for-bit
-the controller's. The step order (``mj_step2`` then ``mj_step1``) is dm_control's
-"legacy step": after each step, positions, sensors and contacts describe the new state.
+The residual (:class:`rfl.residual.ResidualCommand`) is held for the whole period; all
+zero, the result is bit-for-bit the controller's. The step order (``mj_step2`` then
+``mj_step1``) is dm_control's "legacy step": after each step, positions, sensors and
+contacts describe the new state.
 
 The kernel also keeps the episode's statistics (worst peg-fixture penetration from the
 contact sensor, largest |torque|, largest torque rate) and, when asked, writes one trace
@@ -24,6 +29,24 @@ import numba
 import numpy as np
 
 from rfl.control.impedance import impedance_step, limit_torque
+from rfl.control.kinematics import (
+    IK_DAMPING_DEFAULT,
+    IK_MAX_ITERS_DEFAULT,
+    IK_TOL_POS_M_DEFAULT,
+    IK_TOL_ROT_RAD_DEFAULT,
+    IK_WORK_SIZE,
+    fk_tcp,
+    ik_dls_ws,
+    jacobian_tcp,
+    rotvec_to_mat,
+)
+from rfl.residual.base import (
+    EFFORT_JOINT,
+    EFFORT_REPLACE,
+    EFFORT_WRENCH,
+    FEEDBACK_JOINT,
+    FEEDBACK_POSE,
+)
 from rfl.sim.libmujoco import mj_step1, mj_step2
 
 N_ARM = 7
@@ -67,8 +90,13 @@ def run_period(
     tcp_xmat,
     wrench_sensor,
     controller,
+    feedback_mode,
+    effort_mode,
     d_q,
+    d_pose,
     d_tau,
+    d_wrench,
+    tcp_offset_m,
     robot_tau_prev,
     robot_limits,
     robot_max_delta,
@@ -89,6 +117,13 @@ def run_period(
     q_ctrl = np.empty(N_ARM)
     tau_c = np.empty(N_ARM)
     tau_cmd = np.empty(N_ARM)
+    pos = np.empty(3)
+    rot = np.empty((3, 3))
+    delta_rot = np.empty((3, 3))
+    jac = np.empty((6, N_ARM))
+    ik_work = np.empty(IK_WORK_SIZE)
+    if feedback_mode == FEEDBACK_POSE:
+        rotvec_to_mat(d_pose[3:], delta_rot)
     warnings_before = 0
     for k in range(warning_numbers.shape[0]):
         warnings_before += warning_numbers[k]
@@ -96,11 +131,36 @@ def run_period(
     for step in range(n_steps):
         q = qpos[:N_ARM]
         dq = qvel[:N_ARM]
-        for i in range(N_ARM):
-            q_ctrl[i] = q[i] + d_q[i]
+        if feedback_mode == FEEDBACK_JOINT:
+            for i in range(N_ARM):
+                q_ctrl[i] = q[i] + d_q[i]
+        elif feedback_mode == FEEDBACK_POSE:
+            fk_tcp(q, tcp_offset_m, pos, rot)
+            for i in range(3):
+                pos[i] += d_pose[i]
+            ik_dls_ws(
+                q,
+                pos,
+                delta_rot @ rot,
+                tcp_offset_m,
+                IK_DAMPING_DEFAULT,
+                IK_MAX_ITERS_DEFAULT,
+                IK_TOL_POS_M_DEFAULT,
+                IK_TOL_ROT_RAD_DEFAULT,
+                ik_work,
+                q_ctrl,
+            )
+        else:
+            q_ctrl[:] = q
         impedance_step(controller, q_ctrl, dq, tau_measured, tau_c)
-        for i in range(N_ARM):
-            tau_c[i] += d_tau[i]
+        if effort_mode == EFFORT_JOINT:
+            for i in range(N_ARM):
+                tau_c[i] += d_tau[i]
+        elif effort_mode == EFFORT_WRENCH:
+            jacobian_tcp(q, tcp_offset_m, jac)
+            tau_c += jac.T @ d_wrench
+        elif effort_mode == EFFORT_REPLACE:
+            tau_c[:] = d_tau
         limit_torque(tau_c, robot_tau_prev, robot_limits, robot_max_delta, tau_cmd)
         max_rate = 0.0
         for i in range(N_ARM):

@@ -22,20 +22,21 @@ class CameraRenderer:
     Args:
         physics: the environment's physics.
         camera: the camera's full name, e.g. ``"panda/peg/hand_camera"``.
-        size_px: width and height of the square image, px.
+        size_px: the image's side for a square image, or (height, width), px.
     """
 
-    def __init__(self, physics, camera: str, size_px: int = 84) -> None:
+    def __init__(self, physics, camera: str, size_px: int | tuple[int, int] = 84) -> None:
+        height, width = (size_px, size_px) if isinstance(size_px, int) else size_px
         self._model = physics.model.ptr
         self._data = physics.data.ptr
         self._camera_id = self._model.camera(camera).id
-        self._renderer = mujoco.Renderer(self._model, size_px, size_px)
+        self._renderer = mujoco.Renderer(self._model, height, width)
         for flag in FAST_RENDER_FLAGS_OFF:
             self._renderer.scene.flags[flag] = 0
-        self._frame = np.empty((size_px, size_px, 3), np.uint8)
+        self._frame = np.empty((height, width, 3), np.uint8)
 
     def render(self) -> np.ndarray:
-        """The current frame, shape (size_px, size_px, 3), uint8 RGB. Reused between calls."""
+        """The current frame, shape (height, width, 3), uint8 RGB. Reused between calls."""
         self._renderer.update_scene(self._data, camera=self._camera_id)
         self._renderer.render(out=self._frame)
         return self._frame

@@ -40,7 +40,7 @@ class PegInHoleTask(composer.Task):
         self._nominal_pos = nominal
         table_top = nominal[2] - world.hole_depth_m - world.fixture_base_thickness_m
         self._arena = Arena(table_height_m=table_top, table_center_xy_m=tuple(nominal[:2]))
-        self._set_visuals()
+        self._set_options()
         self._panda = Panda()
         self._arena.attach(self._panda)
         self._peg = Peg(
@@ -80,13 +80,10 @@ class PegInHoleTask(composer.Task):
         ):
             obs.enabled = True
 
-    def _set_visuals(self) -> None:
+    def _set_options(self) -> None:
         option = self._arena.mjcf_model.option
         option.timestep = self._world.physics_timestep_s
-        option.cone = contact.CONE
-        option.impratio = contact.IMPRATIO
-        option.integrator = "implicitfast"
-        option.flag.multiccd = "enable"
+        contact.configure_options(option)
 
     # ---- composer.Task -------------------------------------------------------------------
 

@@ -1,0 +1,24 @@
+# python -m rfl.evaluate: N episodes of one configuration without learning, at the chosen
+# uncertainty group's `eval` difficulty (override with uncertainty.eval.pos= / .ori=).
+defaults:
+  - evaluate_schema
+  - world: default
+  - fsm: default
+  - uncertainty: both
+  - controller: impedance
+  - curriculum: adaptive
+  - residual: none
+  - policy: zero
+  - _self_
+
+seed: 0
+
+episodes: 50      # episodes to run
+trace: false      # write trace.csv: one row per physics step (large: ~4000 rows an episode)
+video: false      # write video.mp4 of the first episode (overview camera, 40 fps)
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false
