@@ -16,6 +16,9 @@ Figures (name: meaning):
   kernel with the controller), over the replay of the same physics steps with the recorded
   torques through ``mujoco.rollout`` (C, no Python per step). ``episode_step_us`` and
   ``rollout_step_us`` are the two per physics step.
+- ``physics_step_ratio_<mode>``: the same for each residual mode, with a constant action of
+  0.05 in the policy's states (so the mode's residual path runs: IK at every physics step
+  for ``pose_feedback``, J^T w for ``wrench``).
 - ``fk_jacobian_us``, ``ik_dls_us``: the controller's kinematic model, per call.
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
@@ -116,13 +119,16 @@ def bench_render(cfg: DictConfig) -> dict[str, float]:
     return {"render_hand_camera_ms": per_frame * 1e3}
 
 
-def _episode_vs_rollout(cfg: DictConfig, repeats: int = 5) -> tuple[float, float, int]:
+def _episode_vs_rollout(
+    cfg: DictConfig, repeats: int = 5, action_value: float = 0.0
+) -> tuple[float, float, int]:
     """Best wall time of one whole episode's stepping and of its ``mujoco.rollout`` replay.
 
     Returns (episode seconds, replay seconds, physics steps). The episode is stepped
     through ``env.step`` (state machine, composer and the 1 kHz kernel); the replay runs
     the same number of physics steps from the same initial state with the recorded
-    torques, in C with no Python per step.
+    torques, in C with no Python per step. In the policy's states the action is the
+    constant ``action_value`` in every dimension.
     """
     from mujoco import rollout
 
@@ -130,6 +136,7 @@ def _episode_vs_rollout(cfg: DictConfig, repeats: int = 5) -> tuple[float, float
 
     env = build_env(cfg)
     zero = np.zeros(env.action_spec().shape)
+    action = np.full(env.action_spec().shape, action_value)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     best_episode = best_replay = float("inf")
     for _ in range(repeats):  # interleaved, so both see the same machine load
@@ -140,7 +147,7 @@ def _episode_vs_rollout(cfg: DictConfig, repeats: int = 5) -> tuple[float, float
         env.task.start_trace()
         t0 = time.perf_counter()
         while not timestep.last():
-            timestep = env.step(zero)
+            timestep = env.step(action if env.task.policy_active else zero)
         best_episode = min(best_episode, time.perf_counter() - t0)
         trace = env.task.trace()
         first = loop.TRACE_COLUMNS.index("tau_cmd1")
@@ -167,6 +174,10 @@ def bench_control(cfg: DictConfig) -> dict[str, float]:
         figures[f"physics_step_ratio{suffix}"] = episode_s / replay_s
         figures[f"episode_step_us{suffix}"] = episode_s / steps * 1e6
         figures[f"rollout_step_us{suffix}"] = replay_s / steps * 1e6
+    for mode in ("effort", "wrench", "joint_feedback", "pose_feedback", "hybrid", "scratch"):
+        mcfg = compose_config(["uncertainty=none", f"residual={mode}"])
+        episode_s, replay_s, steps = _episode_vs_rollout(mcfg, repeats=3, action_value=0.05)
+        figures[f"physics_step_ratio_{mode}"] = episode_s / replay_s
     kin = kinematics_figures()
     figures["fk_jacobian_us"] = kin["fk_jacobian_us"]
     figures["ik_dls_us"] = kin["ik_dls_us"]

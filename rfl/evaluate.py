@@ -54,19 +54,23 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict[str, float]:
     policy = make_fixed_policy(cfg.policy, env.action_spec().shape[0], int(cfg.seed))
     rows, traces = [], []
     frames: list[np.ndarray] = []
-    renderer = None
-    if cfg.video:
-        renderer = CameraRenderer(env.physics, "overview", VIDEO_SIZE_PX)
+    renderers: list[CameraRenderer] = []
+
+    def grab() -> None:
+        # Made after the reset: composer may rebuild the physics when it resets.
+        if not renderers:
+            renderers.append(CameraRenderer(env.physics, "overview", VIDEO_SIZE_PX))
+        frames.append(renderers[0].render().copy())
+
     bar = tqdm(range(cfg.episodes), desc="episodes", unit="ep", file=sys.stderr)
     for episode in bar:
-        grab = None
-        if renderer is not None and episode == 0:
-
-            def grab() -> None:
-                frames.append(renderer.render().copy())
-
         result = run_episode(
-            env, episode, int(cfg.seed), policy=policy, trace=cfg.trace, on_control_step=grab
+            env,
+            episode,
+            int(cfg.seed),
+            policy=policy,
+            trace=cfg.trace,
+            on_control_step=grab if cfg.video and episode == 0 else None,
         )
         rows.append(result.row)
         if result.trace is not None:
@@ -79,6 +83,8 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict[str, float]:
     episodes.to_csv(out_dir / "episodes.csv", index=False)
     if traces:
         pd.concat(traces).to_csv(out_dir / "trace.csv", index=False)
+    for renderer in renderers:
+        renderer.close()
     if frames:
         import imageio.v2 as imageio
 

@@ -69,7 +69,7 @@ class AdaptiveParams:
     gamma_f: list[float] = field(default_factory=lambda: _six(5e-3, 0.1))
     gamma_k: list[float] = field(default_factory=lambda: _six(2e-8, 5e-5))
     kappa: list[float] = field(default_factory=lambda: _six(20.0, 20.0))
-    rate_f: list[float] = field(default_factory=lambda: _six(0.005, 0.0005))
+    rate_f: list[float] = field(default_factory=lambda: _six(0.005, 0.001))
     rate_k: list[float] = field(default_factory=lambda: _six(1.0, 0.05))
     f_max: list[float] = field(default_factory=lambda: _six(10.0, 1.0))
     k_max: list[float] = field(default_factory=lambda: _six(3000.0, 150.0))

@@ -219,8 +219,19 @@ class CartesianImpedanceController:
             value = np.asarray(getattr(p, name), float)
             if value.shape != (6,) or np.any(value < 0) or not np.all(np.isfinite(value)):
                 raise ValueError(f"ImpedanceParams.{name} must be 6 finite values >= 0")
-        if dt_s <= 0 or p.filter_time_constant_s < 0:
-            raise ValueError("dt_s must be > 0 and filter_time_constant_s >= 0")
+        if not dt_s > 0:
+            raise ValueError(f"dt_s must be > 0, got {dt_s}")
+        if not p.filter_time_constant_s >= 0:  # also refuses NaN
+            raise ValueError(
+                f"ImpedanceParams.filter_time_constant_s must be >= 0, got "
+                f"{p.filter_time_constant_s}"
+            )
+        for name in ("damping_ratio", "null_stiffness", "pinv_damping"):
+            value = getattr(p, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(
+                    f"ImpedanceParams.{name} must be a finite number >= 0, got {value}"
+                )
         scalars = np.zeros(N_PARAMS)
         scalars[P_TCP_OFFSET] = p.tcp_offset_m
         scalars[P_FILTER_ALPHA] = (

@@ -124,9 +124,9 @@ def run_period(
     ik_work = np.empty(IK_WORK_SIZE)
     if feedback_mode == FEEDBACK_POSE:
         rotvec_to_mat(d_pose[3:], delta_rot)
-    warnings_before = 0
-    for k in range(warning_numbers.shape[0]):
-        warnings_before += warning_numbers[k]
+    # MuJoCo resets a diverged state (zeroing every counter, then counting its warning):
+    # compare the counters one by one, not their sum.
+    warnings_before = warning_numbers.copy()
     record = trace.shape[0] > 0
     for step in range(n_steps):
         q = qpos[:N_ARM]
@@ -193,11 +193,9 @@ def run_period(
         stats[STAT_PHYSICS_STEPS] += 1
         if contact_sensor[0] > 0.0 and -contact_sensor[1] > stats[STAT_MAX_PENETRATION_M]:
             stats[STAT_MAX_PENETRATION_M] = -contact_sensor[1]
-        warnings_now = 0
         for k in range(warning_numbers.shape[0]):
-            warnings_now += warning_numbers[k]
-        if warnings_now != warnings_before:
-            return STATUS_WARNING, step + 1, trace_row
+            if warning_numbers[k] != warnings_before[k]:
+                return STATUS_WARNING, step + 1, trace_row
         for i in range(N_ARM):
             if not (np.isfinite(qpos[i]) and np.isfinite(qvel[i])):
                 return STATUS_NONFINITE, step + 1, trace_row
