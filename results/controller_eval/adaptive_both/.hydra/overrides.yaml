@@ -1,0 +1,4 @@
+- controller=adaptive
+- uncertainty=both
+- episodes=50
+- seed=0

@@ -1,0 +1,4 @@
+- controller=adaptive
+- uncertainty=none
+- episodes=50
+- seed=0

@@ -1,0 +1,4 @@
+- controller=impedance
+- uncertainty=both
+- episodes=50
+- seed=0

@@ -1,0 +1,4 @@
+- controller=impedance
+- uncertainty=none
+- episodes=50
+- seed=0
