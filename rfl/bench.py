@@ -20,6 +20,11 @@ Figures (name: meaning):
   0.05 in the policy's states (so the mode's residual path runs: IK at every physics step
   for ``pose_feedback``, J^T w for ``wrench``).
 - ``fk_jacobian_us``, ``ik_dls_us``: the controller's kinematic model, per call.
+- ``train_episode_ratio``: a short training run (hybrid, ``uncertainty=both``, 16 training
+  and 12 evaluation episodes in one process: rollouts, policy, PPO updates, curriculum,
+  metrics and checkpoints) per physics step, over the ``mujoco.rollout`` replay per physics
+  step of episodes of the same kind. ``train_s_per_episode`` is its wall time per episode.
+- ``parallel_speedup``: the same 8 episodes on 1 worker process over on 2.
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
 """
@@ -182,6 +187,78 @@ def bench_control(cfg: DictConfig) -> dict[str, float]:
     figures["fk_jacobian_us"] = kin["fk_jacobian_us"]
     figures["ik_dls_us"] = kin["ik_dls_us"]
     return figures
+
+
+@bench("learn")
+def bench_learn(cfg: DictConfig) -> dict[str, float]:
+    """Training cost per episode against the physics replay; 2 workers against 1."""
+    import tempfile
+    from pathlib import Path
+
+    from mujoco import rollout
+
+    from rfl.config import compose_config
+    from rfl.learn.rollout import EpisodeJob, EpisodePool
+    from rfl.learn.trainer import Trainer
+    from rfl.sim import build_env, loop
+
+    overrides = [
+        "residual=hybrid",
+        "uncertainty=both",
+        "scale=smoke",
+        "scale.workers=0",
+        "scale.train_episodes=16",
+        "scale.eval_interval=8",
+        "scale.eval_episodes=4",
+        "scale.zero_shot_episodes=4",
+        "scale.n_train_envs=4",
+    ]
+    tcfg = compose_config(overrides)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(tcfg, Path(tmp), progress=False)
+        t0 = time.perf_counter()
+        trainer.train()
+        train_s = time.perf_counter() - t0
+        env_steps = trainer.counters.env_steps
+    # The replay cost per physics step of the same kind of episodes (same difficulty).
+    env = build_env(tcfg)
+    replay_s, replay_steps = 0.0, 0
+    for _ in range(4):
+        env.reset()
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        initial = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, initial, spec)
+        env.task.start_trace()
+        while not env.step(np.zeros(env.action_spec().shape)).last():
+            pass
+        trace = env.task.trace()
+        first = loop.TRACE_COLUMNS.index("tau_cmd1")
+        control = np.ascontiguousarray(trace[:, first : first + 7])
+        t0 = time.perf_counter()
+        rollout.rollout(model, mujoco.MjData(model), initial[None], control[None])
+        replay_s += time.perf_counter() - t0
+        replay_steps += len(control)
+    ratio = (train_s / env_steps) / (replay_s / replay_steps)
+    # Parallel speed-up: the same 8 episode jobs on 1 and on 2 worker processes.
+    pcfg = compose_config(["residual=hybrid", "uncertainty=both"])
+    jobs = [EpisodeJob("eval", 1000 + i, 0, 0.015, 0.1) for i in range(8)]
+    times = {}
+    for workers in (1, 2):
+        pool = EpisodePool(pcfg, workers)
+        from rfl.learn.rollout import make_model
+
+        weights = make_model(pcfg, 14).state_dict()
+        pool.run(weights, jobs[:workers])  # warm-up: imports, JIT caches
+        t0 = time.perf_counter()
+        pool.run(weights, jobs)
+        times[workers] = time.perf_counter() - t0
+        pool.close()
+    return {
+        "train_episode_ratio": ratio,
+        "train_s_per_episode": train_s / (16 + 4 + 8),
+        "parallel_speedup": times[1] / times[2],
+    }
 
 
 def _header() -> dict[str, object]:

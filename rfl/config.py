@@ -111,6 +111,67 @@ class PolicyConfig:
 
 
 @dataclass
+class ObservationConfig:
+    """The ``observation`` group: ``proprio`` (LSTM) or ``vision`` (CNN)."""
+
+    name: str = "proprio"
+
+
+@dataclass
+class ModelConfig:
+    """Actor-critic sizes (rfl/learn/models.py)."""
+
+    hidden: int = 64
+    lstm_hidden: int = 64
+    latent: int = 64
+    vision_hidden: int = 256
+    init_log_std: float = -1.0
+
+
+@dataclass
+class AlgoConfig:
+    """The ``algo`` group: PPO (see :class:`rfl.learn.ppo.PPOConfig` for the reasons)."""
+
+    name: str = "ppo"
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    entropy_coef: float = 0.0
+    value_coef: float = 0.5
+    lr: float = 3e-4
+    adam_eps: float = 1e-5
+    max_grad_norm: float = 0.5
+    epochs: int = 4
+    num_minibatches: int = 4
+    normalize_advantages: bool = True
+    target_kl: float | None = None
+
+
+@dataclass
+class ScaleConfig:
+    """The ``scale`` group: the budget of a run (smoke: tests, quick: 2-core machine, paper)."""
+
+    name: str = "smoke"
+    train_episodes: int = 8
+    eval_interval: int = 4
+    eval_episodes: int = 4
+    zero_shot_episodes: int = 4
+    critic_warmup_episodes: int = 4
+    n_train_envs: int = 2
+    n_eval_envs: int = 2
+    workers: int = 1
+
+
+@dataclass
+class FaultInjectionConfig:
+    """Testing hook: training episodes (global indices) in which to inject a fault at the
+    third policy step: a NaN action, or a physics divergence (joint velocities of 1e10)."""
+
+    nan_action_episodes: list[int] = field(default_factory=list)
+    divergence_episodes: list[int] = field(default_factory=list)
+
+
+@dataclass
 class RflConfig:
     """The root config."""
 
@@ -121,6 +182,11 @@ class RflConfig:
     fsm: FsmConfig = field(default_factory=FsmConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     residual: ResidualConfig = field(default_factory=ResidualConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    scale: ScaleConfig = field(default_factory=ScaleConfig)
+    inject_faults: FaultInjectionConfig = field(default_factory=FaultInjectionConfig)
 
 
 @dataclass
@@ -144,6 +210,9 @@ def register_configs() -> None:
     cs.store(group="fsm", name="fsm_schema", node=FsmConfig)
     cs.store(group="residual", name="residual_schema", node=ResidualConfig)
     cs.store(group="policy", name="policy_schema", node=PolicyConfig)
+    cs.store(group="observation", name="observation_schema", node=ObservationConfig)
+    cs.store(group="algo", name="algo_schema", node=AlgoConfig)
+    cs.store(group="scale", name="scale_schema", node=ScaleConfig)
     register_curriculum(cs)
 
 
@@ -221,6 +290,7 @@ def validate(cfg: DictConfig) -> None:
     _validate_controller(cfg)
     _validate_fsm(cfg)
     _validate_residual(cfg)
+    _validate_learning(cfg)
     if w.camera_size_px < 16:
         raise ConfigError("world.camera_size_px", f"must be >= 16, got {w.camera_size_px}")
 
@@ -308,3 +378,29 @@ def _validate_residual(cfg: DictConfig) -> None:
             )
     if r.buffer_steps < 0:
         raise ConfigError("residual.buffer_steps", f"must be >= 0, got {r.buffer_steps}")
+
+
+def _validate_learning(cfg: DictConfig) -> None:
+    if cfg.observation.name not in ("proprio", "vision"):
+        raise ConfigError("observation.name", f"unknown observation '{cfg.observation.name}'")
+    sc = cfg.scale
+    for key in (
+        "train_episodes",
+        "eval_interval",
+        "eval_episodes",
+        "zero_shot_episodes",
+        "n_train_envs",
+        "n_eval_envs",
+    ):
+        if OmegaConf.select(cfg, f"scale.{key}") < 1:
+            raise ConfigError(f"scale.{key}", f"must be >= 1, got {sc[key]}")
+    for key in ("critic_warmup_episodes", "workers"):
+        if OmegaConf.select(cfg, f"scale.{key}") < 0:
+            raise ConfigError(f"scale.{key}", f"must be >= 0, got {sc[key]}")
+    for key in ("hidden", "lstm_hidden", "latent", "vision_hidden"):
+        if OmegaConf.select(cfg, f"model.{key}") < 1:
+            raise ConfigError(f"model.{key}", "must be >= 1")
+    from rfl.learn.ppo import PPOConfig
+
+    values = {k: v for k, v in OmegaConf.to_container(cfg.algo).items() if k != "name"}
+    PPOConfig(**values)  # raises ConfigError("algo.<key>", ...)

@@ -52,6 +52,9 @@ def build_env(
         random_state=int(cfg.seed),
         strip_singleton_obs_buffer_dim=True,
         raise_exception_on_physics_error=False,
+        # Nothing per-episode lives in the MJCF (the hole pose goes through physics.bind):
+        # rebuilding the physics at every reset cost 23 ms and, for vision, a GL context.
+        recompile_mjcf_every_episode=False,
     )
 
 

@@ -101,7 +101,11 @@ class InsertionTask(PegInHoleTask):
         self.success = False
         self._trace = np.zeros((0, loop.N_TRACE))
         self._trace_row = 0
-        self.record_trace = False
+        # The policy's observations come from rfl.learn.observations, not from composer's
+        # observables, whose per-step update cost ~16% of a composer step.
+        for entity in (self.panda, self.peg):
+            for observable in entity.observables.as_dict().values():
+                observable.enabled = False
 
     # ---- composer hooks -------------------------------------------------------------------
 
@@ -167,6 +171,12 @@ class InsertionTask(PegInHoleTask):
         return self.fsm.state in self.policy_states and self.residual.dim > 0
 
     def before_step(self, physics, action, random_state) -> None:
+        """Buffer steps if due, the state machine's tick, then the residual for the period.
+
+        The tick comes first: an action asked for in a policy state whose tick hands over to
+        a state outside ``residual.states`` is not applied (the policy acts only in its
+        states).
+        """
         v = self._views
         if (
             self.buffer_steps

@@ -1,0 +1,12 @@
+# For clusters: the paper's budget (its curves run to about 10k-20k training episodes).
+defaults:
+  - scale_schema
+name: paper
+train_episodes: 16000
+eval_interval: 400
+eval_episodes: 40
+zero_shot_episodes: 50
+critic_warmup_episodes: 50
+n_train_envs: 4
+n_eval_envs: 4
+workers: 2

@@ -1,0 +1,1 @@
+"""Learning: actor-critic models, PPO, rollouts and the training loop (paper §V)."""

@@ -1,0 +1,91 @@
+"""What a run records about where it came from: code, packages, machine, seed."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+PACKAGES = (
+    "rfl",
+    "mujoco",
+    "dm-control",
+    "numpy",
+    "numba",
+    "torch",
+    "torchrl",
+    "tensordict",
+    "hydra-core",
+    "omegaconf",
+    "pandas",
+)
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10, check=True
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+def config_hash(cfg: DictConfig) -> str:
+    """A short stable hash of the resolved config without ``seed`` (12 hex digits).
+
+    Two runs of one condition with different seeds share the hash; changing any other
+    value changes it.
+    """
+    container = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(container, dict)
+    container = {k: v for k, v in container.items() if k != "seed"}
+    text = json.dumps(container, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def provenance(cfg: DictConfig) -> dict[str, Any]:
+    """Commit and dirty flag, package versions, seed, thread counts, platform."""
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    import torch
+
+    return {
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": bool(status) if status is not None else None,
+        "packages": versions,
+        "python": sys.version.split()[0],
+        "seed": int(cfg.seed),
+        "config_hash": config_hash(cfg),
+        "threads": {
+            "torch": torch.get_num_threads(),
+            "cpus": os.cpu_count(),
+            "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
+            "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
+        },
+        "platform": platform.platform(),
+    }
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader sees the old or the new file, never half."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)

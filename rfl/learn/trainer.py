@@ -1,0 +1,391 @@
+"""The training loop: PPO on the residual policy under the adaptive curriculum (paper §V).
+
+Each *round*, the training environments (``scale.n_train_envs``, each with its own
+curriculum) run one episode each with the stochastic policy; when an evaluation point is due,
+the evaluation environments (``scale.n_eval_envs``) run ``scale.eval_episodes`` episodes with
+the policy's mean action at the uncertainty group's ``eval`` difficulty in the same round, so
+that every worker process has work; an evaluation row's ``episode`` is the number of
+training episodes its policy was trained on (the row of the round's training split counts
+the round's episodes too). The learner then makes one PPO update on the round's
+training episodes (for the first ``critic_warmup_episodes`` only the critic learns).
+
+The first point of every curve is the controller alone: ``scale.zero_shot_episodes``
+evaluation episodes with a zero action, at training episode 0.
+
+State that a resume needs (model, optimiser, curricula, counters, the metric rows so far) is
+checkpointed atomically after every evaluation point; everything random derives from the
+seed and counters (:func:`rfl.learn.rollout.episode_seeds`), so a resumed run continues
+exactly as the uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from rfl.curriculum import make_curriculum
+from rfl.learn.ppo import PPOConfig, SequenceBatch, compute_gae, make_optimizer, ppo_update
+from rfl.learn.provenance import atomic_write_text, config_hash
+from rfl.learn.rollout import EVAL, TRAIN, EpisodeData, EpisodeJob, EpisodePool, make_model
+
+METRICS_COLUMNS = [
+    "run_id",
+    "seed",
+    "config_hash",
+    "variant",
+    "uncertainty",
+    "episode",
+    "learning_steps",
+    "env_steps",
+    "split",
+    "episodes",
+    "success_rate",
+    "faults",
+    "pos_std",
+    "ori_std",
+    "wall_s",
+]
+CHECKPOINT = "checkpoint.pt"
+DONE = "DONE"
+EVAL_ENV_OFFSET = 1000
+"""Evaluation environments' ids start here (their seeds never collide with training's)."""
+
+
+@dataclass
+class Counters:
+    """Progress of a run; with the seed, everything random follows from these."""
+
+    train_episodes: int = 0
+    learning_steps: int = 0
+    env_steps: int = 0
+    updates: int = 0
+    eval_points: int = 0
+    eval_episodes: list[int] = field(default_factory=list)  # per evaluation env
+    train_successes_since_eval: int = 0
+    train_episodes_since_eval: int = 0
+    train_faults_since_eval: int = 0
+    wall_s: float = 0.0
+
+
+def variant_name(cfg: DictConfig) -> str:
+    """The curve's label: the residual mode, with the curriculum if it is not adaptive."""
+    name = cfg.residual.name
+    return name if cfg.curriculum.name == "adaptive" else f"{name}_{cfg.curriculum.name}"
+
+
+def ppo_config(cfg: DictConfig) -> PPOConfig:
+    values = OmegaConf.to_container(cfg.algo, resolve=True)
+    assert isinstance(values, dict)
+    values.pop("name", None)
+    values["critic_warmup_episodes"] = int(cfg.scale.critic_warmup_episodes)
+    return PPOConfig(**values)
+
+
+def _batch(
+    episodes: list[EpisodeData], ppo: PPOConfig, pixels: bool, initial_state: tuple
+) -> SequenceBatch:
+    """One padded sequence per episode, with GAE computed per episode."""
+    horizon = max(e.policy_steps for e in episodes)
+    n = len(episodes)
+    dim = episodes[0].actions.shape[1]
+    obs = torch.zeros(horizon, n, episodes[0].obs.shape[1])
+    actions = torch.zeros(horizon, n, dim)
+    log_probs = torch.zeros(horizon, n)
+    rewards = torch.zeros(horizon, n)
+    values = torch.zeros(horizon, n)
+    next_values = torch.zeros(horizon, n)
+    dones = torch.zeros(horizon, n, dtype=torch.bool)
+    truncated = torch.zeros(horizon, n, dtype=torch.bool)
+    mask = torch.zeros(horizon, n, dtype=torch.bool)
+    pix = None
+    if pixels:
+        pix = torch.zeros((horizon, n, *episodes[0].pixels.shape[1:]), dtype=torch.uint8)
+    for b, e in enumerate(episodes):
+        t = e.policy_steps
+        obs[:t, b] = torch.from_numpy(e.obs)
+        actions[:t, b] = torch.from_numpy(e.actions)
+        log_probs[:t, b] = torch.from_numpy(e.log_probs)
+        rewards[:t, b] = torch.from_numpy(e.rewards)
+        values[:t, b] = torch.from_numpy(e.values)
+        next_values[: t - 1, b] = values[1:t, b]
+        next_values[t - 1, b] = e.final_value
+        # Padding steps after the end are "done" so that no advantage flows back into them.
+        dones[t - 1 :, b] = True
+        truncated[t - 1, b] = e.truncated
+        mask[:t, b] = True
+        if pix is not None:
+            pix[:t, b] = torch.from_numpy(e.pixels)
+    advantages, returns = compute_gae(
+        rewards, values, next_values, dones, truncated, ppo.gamma, ppo.gae_lambda
+    )
+    starts = torch.zeros(horizon, n, dtype=torch.bool)
+    starts[0] = True
+    observation = {"pixels": pix, "state": obs} if pixels else obs
+    return SequenceBatch(
+        obs=observation,
+        actions=actions,
+        log_probs=log_probs,
+        advantages=advantages,
+        returns=returns,
+        episode_starts=starts,
+        initial_state=initial_state,
+        mask=mask,
+    )
+
+
+class Trainer:
+    """One run: ``Trainer(cfg, run_dir).train()``.
+
+    Args:
+        cfg: the resolved root config of ``python -m rfl.run``.
+        run_dir: the run's directory (metrics, curriculum, checkpoint, marker).
+        progress: print a progress line per evaluation point to stderr.
+    """
+
+    def __init__(self, cfg: DictConfig, run_dir: Path, progress: bool = True) -> None:
+        self.cfg = cfg
+        self.run_dir = Path(run_dir)
+        self.progress = progress
+        self.scale = cfg.scale
+        self.ppo = ppo_config(cfg)
+        self.hash = config_hash(cfg)
+        self.run_id = f"{variant_name(cfg)}-{cfg.uncertainty.name}-{self.hash[:6]}-s{cfg.seed}"
+        torch.set_num_threads(1)
+        self.pool = EpisodePool(cfg, int(self.scale.workers))
+        from rfl.sim import build_env
+
+        probe = build_env(cfg)
+        self.action_dim = int(probe.action_spec().shape[0])
+        if self.action_dim == 0:
+            from rfl.errors import ConfigError
+
+            raise ConfigError("residual.name", "residual=none has no policy to train")
+        self.model = make_model(cfg, self.action_dim)
+        self.optimizer = make_optimizer(self.model, self.ppo)
+        self.curricula = [
+            make_curriculum(cfg.curriculum, cfg.uncertainty, env_id)
+            for env_id in range(int(self.scale.n_train_envs))
+        ]
+        self.counters = Counters(eval_episodes=[0] * int(self.scale.n_eval_envs))
+        self.rows: list[dict] = []
+
+    # ---- checkpoints --------------------------------------------------------------------
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT
+
+    def save(self) -> None:
+        """Write the checkpoint atomically, then the tables it holds."""
+        state = {
+            "config_hash": self.hash,
+            "model": self.model.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "curricula": [c.state_dict() for c in self.curricula],
+            "counters": self.counters.__dict__.copy(),
+            "rows": list(self.rows),
+            "torch_rng": torch.get_rng_state(),
+        }
+        tmp = self.checkpoint_path.with_name(f".{CHECKPOINT}.tmp")
+        torch.save(state, tmp)
+        tmp.replace(self.checkpoint_path)
+        self._write_tables()
+
+    def load(self) -> bool:
+        """Resume from the checkpoint if there is one; returns whether it did."""
+        if not self.checkpoint_path.exists():
+            return False
+        state = torch.load(self.checkpoint_path, weights_only=False)
+        if state["config_hash"] != self.hash:
+            raise RuntimeError(
+                f"{self.checkpoint_path} belongs to config {state['config_hash']}, not "
+                f"{self.hash}: use another run directory"
+            )
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        for curriculum, saved in zip(self.curricula, state["curricula"], strict=True):
+            curriculum.load_state_dict(saved)
+        self.counters = Counters(**state["counters"])
+        self.rows = list(state["rows"])
+        torch.set_rng_state(state["torch_rng"])
+        return True
+
+    def _write_tables(self) -> None:
+        table = pd.DataFrame(self.rows, columns=METRICS_COLUMNS)
+        atomic_write_text(self.run_dir / "metrics.csv", table.to_csv(index=False))
+        history = [row for c in self.curricula for row in c.history_rows()]
+        curriculum = pd.DataFrame(
+            history, columns=["env_id", "episode", "success_rate", "pos_std", "ori_std", "change"]
+        )
+        atomic_write_text(self.run_dir / "curriculum.csv", curriculum.to_csv(index=False))
+
+    # ---- the loop -----------------------------------------------------------------------
+
+    def _row(
+        self, split: str, episodes: int, successes: int, faults: int, pos: float, ori: float
+    ) -> dict:
+        c = self.counters
+        return {
+            "run_id": self.run_id,
+            "seed": int(self.cfg.seed),
+            "config_hash": self.hash,
+            "variant": variant_name(self.cfg),
+            "uncertainty": self.cfg.uncertainty.name,
+            "episode": c.train_episodes,
+            "learning_steps": c.learning_steps,
+            "env_steps": c.env_steps,
+            "split": split,
+            "episodes": episodes,
+            "success_rate": successes / max(episodes, 1),
+            "faults": faults,
+            "pos_std": pos,
+            "ori_std": ori,
+            "wall_s": round(c.wall_s, 3),
+        }
+
+    def _eval_jobs(self, n: int, zero_policy: bool) -> list[EpisodeJob]:
+        unc = self.cfg.uncertainty.eval
+        jobs = []
+        for k in range(n):
+            env = k % len(self.counters.eval_episodes)
+            jobs.append(
+                EpisodeJob(
+                    EVAL,
+                    EVAL_ENV_OFFSET + env,
+                    self.counters.eval_episodes[env],
+                    float(unc.pos),
+                    float(unc.ori),
+                    zero_policy=zero_policy,
+                )
+            )
+            self.counters.eval_episodes[env] += 1
+        return jobs
+
+    def _record_eval(self, results: list[EpisodeData], trained_on: int) -> None:
+        """Rows for an evaluation point of the policy trained on ``trained_on`` episodes."""
+        unc = self.cfg.uncertainty.eval
+        c = self.counters
+        row = self._row(
+            EVAL,
+            len(results),
+            sum(r.success for r in results),
+            sum(bool(r.fault) for r in results),
+            float(unc.pos),
+            float(unc.ori),
+        )
+        row["episode"] = trained_on
+        self.rows.append(row)
+        if c.train_episodes_since_eval:
+            current = np.array([cur.current() for cur in self.curricula])
+            self.rows.append(
+                self._row(
+                    TRAIN,
+                    c.train_episodes_since_eval,
+                    c.train_successes_since_eval,
+                    c.train_faults_since_eval,
+                    float(current[:, 0].mean()),
+                    float(current[:, 1].mean()),
+                )
+            )
+        c.train_episodes_since_eval = c.train_successes_since_eval = 0
+        c.train_faults_since_eval = 0
+        c.eval_points += 1
+        if self.progress:
+            last = self.rows[-2] if c.train_episodes else self.rows[-1]
+            total = int(self.scale.train_episodes)
+            print(
+                f"[rfl.run] {self.run_id} episode {c.train_episodes}/{total}: eval success "
+                f"{last['success_rate']:.2f}, wall {c.wall_s:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def _weights(self) -> dict:
+        return {k: v.detach().clone() for k, v in self.model.state_dict().items()}
+
+    def train(self) -> pd.DataFrame:
+        """Run (or resume) to ``scale.train_episodes``; returns the metrics table."""
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        resumed = self.load()
+        if resumed and self.progress:
+            print(
+                f"[rfl.run] resuming at training episode {self.counters.train_episodes}",
+                file=sys.stderr,
+            )
+        c = self.counters
+        start = time.perf_counter() - c.wall_s
+        try:
+            if c.eval_points == 0:  # the controller alone: every curve's first point
+                jobs = self._eval_jobs(int(self.scale.zero_shot_episodes), zero_policy=True)
+                results = self.pool.run(self._weights(), jobs)
+                c.env_steps += sum(r.physics_steps for r in results)
+                c.wall_s = time.perf_counter() - start
+                self._record_eval(results, trained_on=0)
+                self.save()
+            n_train = len(self.curricula)
+            interval = int(self.scale.eval_interval)
+            while c.train_episodes < int(self.scale.train_episodes):
+                jobs = []
+                faults = self.cfg.inject_faults
+                for env_id, curriculum in enumerate(self.curricula):
+                    pos, ori = curriculum.current()
+                    episode = c.train_episodes // n_train
+                    index = c.train_episodes + env_id
+                    inject = (
+                        "nan_action"
+                        if index in faults.nan_action_episodes
+                        else "divergence"
+                        if index in faults.divergence_episodes
+                        else ""
+                    )
+                    jobs.append(EpisodeJob(TRAIN, env_id, episode, pos, ori, inject=inject))
+                eval_due = (c.train_episodes + n_train) // interval > c.train_episodes // interval
+                eval_due = eval_due or c.train_episodes + n_train >= int(self.scale.train_episodes)
+                if eval_due:
+                    jobs += self._eval_jobs(int(self.scale.eval_episodes), zero_policy=False)
+                trained_on = c.train_episodes
+                results = self.pool.run(self._weights(), jobs)
+                train = [r for r in results if r.job.split == TRAIN]
+                evals = [r for r in results if r.job.split == EVAL]
+                self._learn(train)
+                c.env_steps += sum(r.physics_steps for r in results)
+                c.wall_s = time.perf_counter() - start
+                if eval_due:
+                    self._record_eval(evals, trained_on)
+                    self.save()
+            (self.run_dir / DONE).write_text(f"{self.hash}\n")
+        finally:
+            self.pool.close()
+        return pd.DataFrame(self.rows, columns=METRICS_COLUMNS)
+
+    def _learn(self, train: list[EpisodeData]) -> None:
+        c = self.counters
+        for result, curriculum in zip(train, self.curricula, strict=True):
+            curriculum.update(result.success)
+            c.train_successes_since_eval += int(result.success)
+            c.train_faults_since_eval += int(bool(result.fault))
+        c.train_episodes_since_eval += len(train)
+        usable = [r for r in train if r.policy_steps > 0]
+        frozen = self.ppo.actor_frozen(c.train_episodes)
+        c.train_episodes += len(train)
+        if not usable:
+            return
+        batch = _batch(
+            usable,
+            self.ppo,
+            pixels=self.cfg.observation.name == "vision",
+            initial_state=self.model.initial_state(len(usable)),
+        )
+        generator = torch.Generator().manual_seed(int(self.cfg.seed) * 1_000_003 + c.updates)
+        self.model.train()
+        ppo_update(self.model, self.optimizer, batch, self.ppo, frozen, generator=generator)
+        self.model.eval()
+        c.updates += 1
+        c.learning_steps += sum(r.policy_steps for r in usable)

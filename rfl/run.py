@@ -1,0 +1,72 @@
+"""``python -m rfl.run``: train one configuration (PPO, residual policy, curriculum).
+
+Examples::
+
+    python -m rfl.run residual=hybrid                        # scale=smoke: under a minute
+    python -m rfl.run residual=joint_feedback uncertainty=position scale=quick seed=2
+    python -m rfl.run -m residual=effort,hybrid seed=0,1,2   # a local sweep
+
+The run directory (``hydra.run.dir``; by default derived from the config, so relaunching the
+same command finds it) receives ``config.yaml`` (resolved), ``overrides.yaml``,
+``provenance.json``, ``metrics.csv`` (one row per evaluation point and split),
+``curriculum.csv``, ``checkpoint.pt`` (atomic, after every evaluation point) and ``DONE``
+when finished. Relaunching resumes from the checkpoint; a finished run is skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+import rfl  # noqa: F401  (headless GL before mujoco)
+from rfl.config import CONF_DIR, register_configs, validate
+from rfl.errors import ConfigError
+
+
+def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
+    """Validate, write the run's records, train (or resume); returns the metrics table."""
+    from rfl.learn.provenance import atomic_write_text, config_hash, provenance
+    from rfl.learn.trainer import DONE, Trainer
+
+    validate(cfg)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    done = run_dir / DONE
+    if done.exists() and done.read_text().strip() == config_hash(cfg):
+        print(f"[rfl.run] {run_dir} is complete; skipping", file=sys.stderr)
+        import pandas as pd
+
+        return pd.read_csv(run_dir / "metrics.csv")
+    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(cfg), indent=2))
+    return Trainer(cfg, run_dir, progress=progress).train()
+
+
+register_configs()
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    overrides = list(HydraConfig.get().overrides.task)
+    (run_dir).mkdir(parents=True, exist_ok=True)
+    (run_dir / "overrides.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(overrides)))
+    try:
+        metrics = train(cfg, run_dir)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(2)
+    evals = metrics[metrics["split"] == "eval"]
+    print(
+        f"[rfl.run] wrote {run_dir}/metrics.csv: eval success "
+        f"{evals['success_rate'].iloc[0]:.2f} (controller alone) -> "
+        f"{evals['success_rate'].iloc[-1]:.2f} after {int(evals['episode'].iloc[-1])} episodes"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,163 @@
+"""python -m rfl.run at scale=smoke: determinism, resume after SIGKILL, faults, records."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from rfl.config import compose_config
+from rfl.run import train
+
+REPO = Path(__file__).resolve().parents[2]
+DETERMINISTIC = [
+    c
+    for c in (
+        "run_id",
+        "seed",
+        "config_hash",
+        "variant",
+        "uncertainty",
+        "episode",
+        "learning_steps",
+        "env_steps",
+        "split",
+        "episodes",
+        "success_rate",
+        "faults",
+        "pos_std",
+        "ori_std",
+    )
+]
+
+
+def _metrics(path: Path) -> pd.DataFrame:
+    return pd.read_csv(path / "metrics.csv")[DETERMINISTIC]
+
+
+def _cfg(*overrides):
+    return compose_config(["residual=hybrid", "uncertainty=both", "scale=smoke", *overrides])
+
+
+@pytest.mark.slow
+def test_same_seed_same_metrics_other_seed_differs(tmp_path):
+    train(_cfg("seed=1"), tmp_path / "a", progress=False)
+    train(_cfg("seed=1"), tmp_path / "b", progress=False)
+    train(_cfg("seed=2"), tmp_path / "c", progress=False)
+    a, b, c = (_metrics(tmp_path / x) for x in "abc")
+    pd.testing.assert_frame_equal(a, b)  # every column but wall_s
+    assert not a.drop(columns=["seed", "run_id"]).equals(c.drop(columns=["seed", "run_id"]))
+    # The records of a run.
+    run = tmp_path / "a"
+    for name in (
+        "config.yaml",
+        "provenance.json",
+        "metrics.csv",
+        "curriculum.csv",
+        "checkpoint.pt",
+        "DONE",
+    ):
+        assert (run / name).exists(), name
+    provenance = json.loads((run / "provenance.json").read_text())
+    assert provenance["seed"] == 1 and "torch" in provenance["packages"]
+    assert set(provenance) >= {"git_commit", "git_dirty", "threads", "platform"}
+    # The first evaluation point is the controller alone at training episode 0.
+    first = a[a["split"] == "eval"].iloc[0]
+    assert first["episode"] == 0 and first["learning_steps"] == 0
+
+
+@pytest.mark.slow
+def test_a_finished_run_is_skipped(tmp_path):
+    train(_cfg(), tmp_path / "r", progress=False)
+    stamp = (tmp_path / "r" / "metrics.csv").stat().st_mtime_ns
+    train(_cfg(), tmp_path / "r", progress=False)
+    assert (tmp_path / "r" / "metrics.csv").stat().st_mtime_ns == stamp
+
+
+@pytest.mark.slow
+def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp_path):
+    reference = tmp_path / "reference"
+    train(_cfg("scale.train_episodes=12"), reference, progress=False)
+    killed = tmp_path / "killed"
+    command = [
+        sys.executable,
+        "-m",
+        "rfl.run",
+        "residual=hybrid",
+        "uncertainty=both",
+        "scale=smoke",
+        "scale.train_episodes=12",
+        f"hydra.run.dir={killed}",
+    ]
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    proc = subprocess.Popen(
+        command,
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 120
+    checkpoint = killed / "checkpoint.pt"
+    # Wait for the checkpoint after the first training evaluation (the second one).
+    while time.time() < deadline and proc.poll() is None:
+        if checkpoint.exists() and len(pd.read_csv(killed / "metrics.csv")) >= 3:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "DONE").exists()
+    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "resuming" in done.stderr
+    pd.testing.assert_frame_equal(_metrics(killed), _metrics(reference))
+    episodes = _metrics(killed).query("split == 'eval'")["episode"]
+    assert episodes.is_unique  # no evaluation point lost or duplicated
+
+
+@pytest.mark.slow
+def test_injected_faults_end_their_episode_as_failures_and_training_goes_on(tmp_path):
+    cfg = _cfg(
+        "inject_faults.nan_action_episodes=[0]",
+        "inject_faults.divergence_episodes=[3]",
+        "uncertainty=none",
+    )
+    metrics = train(cfg, tmp_path / "f", progress=False)
+    train_rows = metrics[metrics["split"] == "train"]
+    assert train_rows["faults"].sum() == 2
+    assert metrics["episode"].max() == 8  # it went on to the end
+    first = train_rows.iloc[0]
+    assert first["success_rate"] < 1.0  # the faulted episode counts as a failure
+
+
+def test_residual_none_cannot_be_trained(tmp_path):
+    from rfl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="residual"):
+        train(compose_config(["residual=none"]), tmp_path / "n", progress=False)
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("scale.train_episodes=0", "scale.train_episodes"),
+        ("algo.gamma=1.5", "algo.gamma"),
+        ("observation.name=lidar", "observation.name"),
+        ("model.hidden=0", "model.hidden"),
+    ],
+)
+def test_bad_learning_config_names_the_key(override, key):
+    from rfl.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        compose_config([override])
+    assert info.value.key == key
