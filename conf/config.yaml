@@ -19,7 +19,7 @@ model:
   lstm_hidden: 64     # the LSTM shared by actor and critic (paper Fig. 4)
   latent: 64          # vision: latent of the robot state
   vision_hidden: 256  # vision: the actor's and critic's fully connected layers
-  init_log_std: -1.0  # initial action std e^-1 = 0.37 (of the [-1, 1] action range)
+  init_log_std: -1.6  # initial action std e^-1.6 = 0.2 of the [-1, 1] action range
 
 hydra:
   run:

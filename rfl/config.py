@@ -125,7 +125,7 @@ class ModelConfig:
     lstm_hidden: int = 64
     latent: int = 64
     vision_hidden: int = 256
-    init_log_std: float = -1.0
+    init_log_std: float = -1.6
 
 
 @dataclass
@@ -160,6 +160,7 @@ class ScaleConfig:
     n_train_envs: int = 2
     n_eval_envs: int = 2
     workers: int = 1
+    episodes_per_update: int = 2
 
 
 @dataclass

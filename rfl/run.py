@@ -9,8 +9,9 @@ Examples::
 The run directory (``hydra.run.dir``; by default derived from the config, so relaunching the
 same command finds it) receives ``config.yaml`` (resolved), ``overrides.yaml``,
 ``provenance.json``, ``metrics.csv`` (one row per evaluation point and split),
-``curriculum.csv``, ``checkpoint.pt`` (atomic, after every evaluation point) and ``DONE``
-when finished. Relaunching resumes from the checkpoint; a finished run is skipped.
+``curriculum.csv``, ``checkpoint.pt`` (atomic, after every evaluation point), the figure
+``learning_curve.png`` (and ``.pdf``) and ``DONE`` when finished. Relaunching resumes from
+the checkpoint; a finished run is skipped.
 """
 
 from __future__ import annotations
@@ -43,7 +44,17 @@ def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
         return pd.read_csv(run_dir / "metrics.csv")
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(cfg), indent=2))
-    return Trainer(cfg, run_dir, progress=progress).train()
+    metrics = Trainer(cfg, run_dir, progress=progress).train()
+    plot_run(run_dir, f"{cfg.residual.name}, uncertainty={cfg.uncertainty.name}, seed {cfg.seed}")
+    return metrics
+
+
+def plot_run(run_dir: Path, title: str) -> None:
+    """The run's learning curve (evaluation split; its first point is the controller alone)."""
+    from rfl.analysis.figures import learning_curves, save
+    from rfl.analysis.results import load_metrics
+
+    save(learning_curves(load_metrics(run_dir), title=title), run_dir / "learning_curve")
 
 
 register_configs()
@@ -62,7 +73,7 @@ def main(cfg: DictConfig) -> None:
         sys.exit(2)
     evals = metrics[metrics["split"] == "eval"]
     print(
-        f"[rfl.run] wrote {run_dir}/metrics.csv: eval success "
+        f"[rfl.run] wrote {run_dir}/metrics.csv and learning_curve.png: eval success "
         f"{evals['success_rate'].iloc[0]:.2f} (controller alone) -> "
         f"{evals['success_rate'].iloc[-1]:.2f} after {int(evals['episode'].iloc[-1])} episodes"
     )

@@ -9,4 +9,5 @@ zero_shot_episodes: 50
 critic_warmup_episodes: 50
 n_train_envs: 4
 n_eval_envs: 4
+episodes_per_update: 16      # training episodes per PPO update
 workers: 2

@@ -9,4 +9,5 @@ zero_shot_episodes: 4      # the controller alone, first point of the curve (pap
 critic_warmup_episodes: 4  # only the critic learns during the first ones (paper: 50)
 n_train_envs: 2
 n_eval_envs: 2
+episodes_per_update: 2      # training episodes per PPO update
 workers: 1

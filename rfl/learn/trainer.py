@@ -6,8 +6,9 @@ the evaluation environments (``scale.n_eval_envs``) run ``scale.eval_episodes`` 
 the policy's mean action at the uncertainty group's ``eval`` difficulty in the same round, so
 that every worker process has work; an evaluation row's ``episode`` is the number of
 training episodes its policy was trained on (the row of the round's training split counts
-the round's episodes too). The learner then makes one PPO update on the round's
-training episodes (for the first ``critic_warmup_episodes`` only the critic learns).
+the round's episodes too). Once ``scale.episodes_per_update`` training episodes have
+accumulated, the learner makes one PPO update on them (for the first
+``critic_warmup_episodes`` only the critic learns).
 
 The first point of every curve is the controller alone: ``scale.zero_shot_episodes``
 evaluation episodes with a zero action, at training episode 0.
@@ -175,6 +176,7 @@ class Trainer:
         ]
         self.counters = Counters(eval_episodes=[0] * int(self.scale.n_eval_envs))
         self.rows: list[dict] = []
+        self._pending: list[EpisodeData] = []  # training episodes not yet learnt from
 
     # ---- checkpoints --------------------------------------------------------------------
 
@@ -191,6 +193,7 @@ class Trainer:
             "curricula": [c.state_dict() for c in self.curricula],
             "counters": self.counters.__dict__.copy(),
             "rows": list(self.rows),
+            "pending": list(self._pending),
             "torch_rng": torch.get_rng_state(),
         }
         tmp = self.checkpoint_path.with_name(f".{CHECKPOINT}.tmp")
@@ -214,6 +217,7 @@ class Trainer:
             curriculum.load_state_dict(saved)
         self.counters = Counters(**state["counters"])
         self.rows = list(state["rows"])
+        self._pending = list(state["pending"])
         torch.set_rng_state(state["torch_rng"])
         return True
 
@@ -372,11 +376,12 @@ class Trainer:
             c.train_successes_since_eval += int(result.success)
             c.train_faults_since_eval += int(bool(result.fault))
         c.train_episodes_since_eval += len(train)
-        usable = [r for r in train if r.policy_steps > 0]
-        frozen = self.ppo.actor_frozen(c.train_episodes)
         c.train_episodes += len(train)
-        if not usable:
+        self._pending += [r for r in train if r.policy_steps > 0]
+        if len(self._pending) < int(self.scale.episodes_per_update):
             return
+        usable, self._pending = self._pending, []
+        frozen = self.ppo.actor_frozen(c.train_episodes - len(train))
         batch = _batch(
             usable,
             self.ppo,
