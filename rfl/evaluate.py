@@ -48,10 +48,10 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict[str, float]:
         raise ConfigError("episodes", f"must be >= 1, got {cfg.episodes}")
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
-    from rfl.policies import make_fixed_policy
+    from rfl.policies import make_policy
 
     env = build_env(cfg)
-    policy = make_fixed_policy(cfg.policy, env.action_spec().shape[0], int(cfg.seed))
+    policy = make_policy(cfg, env)
     rows, traces = [], []
     frames: list[np.ndarray] = []
     renderers: list[CameraRenderer] = []

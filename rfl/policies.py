@@ -1,8 +1,9 @@
 """Fixed policies for evaluating and tracing a residual mode without training.
 
 ``policy=zero`` (always 0: the plain controller), ``policy=random`` (uniform in [-1, 1]^d,
-seeded from the run's seed) and ``policy=constant`` (``policy.value``: a scalar for every
-dimension or a list of d values). Each is a callable ``timestep -> action (d,)``.
+seeded from the run's seed), ``policy=constant`` (``policy.value``: a scalar for every
+dimension or a list of d values) and ``policy=checkpoint`` (``policy.path``: a run directory
+of ``rfl.run``; its mean action). Each is a callable ``timestep -> action (d,)``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,15 @@ from omegaconf import DictConfig, ListConfig
 from rfl.errors import ConfigError
 
 Policy = Callable[[object], np.ndarray]
+
+
+def make_policy(cfg: DictConfig, env) -> Policy:
+    """``cfg.policy`` for ``env``: a fixed policy, or a trained one (``policy=checkpoint``)."""
+    if cfg.policy.name == "checkpoint":
+        if not cfg.policy.path:
+            raise ConfigError("policy.path", "policy=checkpoint needs policy.path=RUN_DIR")
+        return CheckpointPolicy(cfg, cfg.policy.path, env)
+    return make_fixed_policy(cfg.policy, int(env.action_spec().shape[0]), int(cfg.seed))
 
 
 def make_fixed_policy(policy_cfg: DictConfig, action_dim: int, seed: int) -> Policy:
@@ -48,5 +58,63 @@ def make_fixed_policy(policy_cfg: DictConfig, action_dim: int, seed: int) -> Pol
             raise ConfigError("policy.value", f"actions are in [-1, 1], got {value.tolist()}")
         return lambda timestep: value
     if name == "checkpoint":
-        raise ConfigError("policy.name", "policy=checkpoint needs a trained policy (rfl.run)")
+        raise ConfigError("policy.name", "policy=checkpoint is built by make_policy(cfg, env)")
     raise ConfigError("policy.name", f"unknown policy '{name}'; use zero, random or constant")
+
+
+class CheckpointPolicy:
+    """The mean action of a policy trained by ``rfl.run`` (``policy=checkpoint policy.path=``).
+
+    Args:
+        cfg: the evaluation's config (observation kind, world).
+        path: a run directory or its ``checkpoint.pt``.
+        env: the environment it acts in (the observations are built from it).
+    """
+
+    def __init__(self, cfg: DictConfig, path: str, env) -> None:
+        from pathlib import Path
+
+        import torch
+        from omegaconf import OmegaConf
+
+        from rfl.learn.observations import ObservationBuilder
+        from rfl.learn.rollout import make_model
+
+        checkpoint = Path(path)
+        if checkpoint.is_dir():
+            checkpoint = checkpoint / "checkpoint.pt"
+        if not checkpoint.exists():
+            raise ConfigError("policy.path", f"no checkpoint at {checkpoint}")
+        run_cfg_path = checkpoint.parent / "config.yaml"
+        run_cfg = OmegaConf.load(run_cfg_path) if run_cfg_path.exists() else cfg
+        if run_cfg.residual.name != cfg.residual.name:
+            raise ConfigError(
+                "residual.name",
+                f"the checkpoint was trained with residual={run_cfg.residual.name}; "
+                f"evaluate it with the same residual",
+            )
+        state = torch.load(checkpoint, weights_only=False)
+        self.env = env
+        self.model = make_model(run_cfg, int(env.action_spec().shape[0]))
+        self.model.load_state_dict(state["model"])
+        self.model.eval()
+        self.builder = ObservationBuilder(cfg, run_cfg.observation.name)
+        self._state = self.model.initial_state(1)
+
+    def reset(self, env) -> None:
+        """Start of an episode: bind the observations, clear the recurrent state."""
+        self.builder.reset(env)
+        self._state = self.model.initial_state(1)
+
+    def __call__(self, timestep) -> np.ndarray:
+        import torch
+
+        obs = self.builder(self.env)
+        state = torch.from_numpy(obs["observation"])[None]
+        inputs = (
+            {"pixels": torch.from_numpy(obs["pixels"])[None], "state": state}
+            if ("pixels" in obs)
+            else state
+        )
+        mean, _, _, self._state = self.model.step(inputs, self._state)
+        return mean[0].numpy().astype(np.float64)

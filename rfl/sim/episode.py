@@ -60,6 +60,8 @@ def run_episode(
     if trace:
         task.start_trace()
     zero = np.zeros(env.action_spec().shape)
+    if policy is not None and hasattr(policy, "reset"):
+        policy.reset(env)
     if on_control_step:
         on_control_step()
     while not timestep.last():
