@@ -31,30 +31,17 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from rfl.analysis.results import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
 from rfl.curriculum import make_curriculum
 from rfl.learn.ppo import PPOConfig, SequenceBatch, compute_gae, make_optimizer, ppo_update
 from rfl.learn.provenance import atomic_write_text, config_hash
 from rfl.learn.rollout import EVAL, TRAIN, EpisodeData, EpisodeJob, EpisodePool, make_model
 
-METRICS_COLUMNS = [
-    "run_id",
-    "seed",
-    "config_hash",
-    "variant",
-    "uncertainty",
-    "episode",
-    "learning_steps",
-    "env_steps",
-    "split",
-    "episodes",
-    "success_rate",
-    "faults",
-    "pos_std",
-    "ori_std",
-    "wall_s",
-]
+METRICS_COLUMNS = [*METRIC_COLUMNS, "episodes", "faults"]
+"""``metrics.csv``: the columns that :mod:`rfl.analysis.results` reads, then the number of
+episodes behind each success rate and how many of them ended in a physics fault."""
 CHECKPOINT = "checkpoint.pt"
-DONE = "DONE"
+DONE = DONE_FILE
 EVAL_ENV_OFFSET = 1000
 """Evaluation environments' ids start here (their seeds never collide with training's)."""
 
@@ -225,9 +212,7 @@ class Trainer:
         table = pd.DataFrame(self.rows, columns=METRICS_COLUMNS)
         atomic_write_text(self.run_dir / "metrics.csv", table.to_csv(index=False))
         history = [row for c in self.curricula for row in c.history_rows()]
-        curriculum = pd.DataFrame(
-            history, columns=["env_id", "episode", "success_rate", "pos_std", "ori_std", "change"]
-        )
+        curriculum = pd.DataFrame(history, columns=list(CURRICULUM_COLUMNS))
         atomic_write_text(self.run_dir / "curriculum.csv", curriculum.to_csv(index=False))
 
     # ---- the loop -----------------------------------------------------------------------

@@ -14,28 +14,11 @@ import pandas as pd
 import pytest
 
 from rfl.config import compose_config
+from rfl.learn.trainer import METRICS_COLUMNS
 from rfl.run import train
 
 REPO = Path(__file__).resolve().parents[2]
-DETERMINISTIC = [
-    c
-    for c in (
-        "run_id",
-        "seed",
-        "config_hash",
-        "variant",
-        "uncertainty",
-        "episode",
-        "learning_steps",
-        "env_steps",
-        "split",
-        "episodes",
-        "success_rate",
-        "faults",
-        "pos_std",
-        "ori_std",
-    )
-]
+DETERMINISTIC = [c for c in METRICS_COLUMNS if c != "wall_s"]  # all but the wall clock
 
 
 def _metrics(path: Path) -> pd.DataFrame:
