@@ -156,6 +156,7 @@ class ScaleConfig:
     eval_interval: int = 4
     eval_episodes: int = 4
     zero_shot_episodes: int = 4
+    final_eval_episodes: int = 4
     critic_warmup_episodes: int = 4
     n_train_envs: int = 2
     n_eval_envs: int = 2

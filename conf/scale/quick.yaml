@@ -7,6 +7,7 @@ train_episodes: 6000
 eval_interval: 250
 eval_episodes: 20
 zero_shot_episodes: 50
+final_eval_episodes: 50     # the final policy, last point of the curve
 critic_warmup_episodes: 50
 n_train_envs: 4
 n_eval_envs: 4

@@ -11,7 +11,8 @@ accumulated, the learner makes one PPO update on them (for the first
 ``critic_warmup_episodes`` only the critic learns).
 
 The first point of every curve is the controller alone: ``scale.zero_shot_episodes``
-evaluation episodes with a zero action, at training episode 0.
+evaluation episodes with a zero action, at training episode 0; the last is the final policy,
+``scale.final_eval_episodes`` evaluation episodes after the last update.
 
 State that a resume needs (model, optimiser, curricula, counters, the metric rows so far) is
 checkpointed atomically after every evaluation point; everything random derives from the
@@ -59,6 +60,7 @@ class Counters:
     train_successes_since_eval: int = 0
     train_episodes_since_eval: int = 0
     train_faults_since_eval: int = 0
+    final_eval_done: bool = False
     wall_s: float = 0.0
 
 
@@ -336,7 +338,6 @@ class Trainer:
                     )
                     jobs.append(EpisodeJob(TRAIN, env_id, episode, pos, ori, inject=inject))
                 eval_due = (c.train_episodes + n_train) // interval > c.train_episodes // interval
-                eval_due = eval_due or c.train_episodes + n_train >= int(self.scale.train_episodes)
                 if eval_due:
                     jobs += self._eval_jobs(int(self.scale.eval_episodes), zero_policy=False)
                 trained_on = c.train_episodes
@@ -349,6 +350,14 @@ class Trainer:
                 if eval_due:
                     self._record_eval(evals, trained_on)
                     self.save()
+            if not c.final_eval_done:  # the final policy, with as many episodes as zero-shot
+                jobs = self._eval_jobs(int(self.scale.final_eval_episodes), zero_policy=False)
+                results = self.pool.run(self._weights(), jobs)
+                c.env_steps += sum(r.physics_steps for r in results)
+                c.wall_s = time.perf_counter() - start
+                c.final_eval_done = True
+                self._record_eval(results, trained_on=c.train_episodes)
+                self.save()
             (self.run_dir / DONE).write_text(f"{self.hash}\n")
         finally:
             self.pool.close()
