@@ -52,3 +52,12 @@ def test_build_env_validates_a_config_mutated_after_composition(make_cfg):
     cfg.uncertainty.eval.ori = -0.1
     with pytest.raises(ConfigError, match=r"uncertainty\.eval\.ori"):
         build_env(cfg)
+
+
+def test_the_config_reference_in_docs_is_up_to_date():
+    from pathlib import Path
+
+    from rfl.config import reference_markdown
+
+    committed = (Path(__file__).resolve().parents[1] / "docs" / "config.md").read_text()
+    assert committed == reference_markdown(), "regenerate: python -m rfl.config > docs/config.md"
