@@ -218,10 +218,12 @@ def _worker(cfg_yaml: str, conn) -> None:
         message = conn.recv()
         if message is None:
             return
-        weights, jobs = message
+        kind, payload = message
         try:
-            runner.load_weights(weights)
-            conn.send(("ok", [runner.run(job) for job in jobs]))
+            if kind == "weights":
+                runner.load_weights(payload)
+                continue
+            conn.send(("ok", runner.run(payload)))
         except Exception:  # reported to the learner, which raises
             conn.send(("error", traceback.format_exc()))
 
@@ -229,7 +231,8 @@ def _worker(cfg_yaml: str, conn) -> None:
 class EpisodePool:
     """Runs lists of episode jobs on ``workers`` processes (0: in this process).
 
-    Results come back in the order of the jobs, whichever process ran them.
+    Jobs are handed out one at a time to whichever worker is free (episodes differ in
+    length), and results come back in the order of the jobs, whichever process ran them.
     """
 
     def __init__(self, cfg: DictConfig, workers: int) -> None:
@@ -253,29 +256,40 @@ class EpisodePool:
         return len(self._procs)
 
     def run(self, weights: dict, jobs: list[EpisodeJob]) -> list[EpisodeData]:
-        """Run ``jobs`` with the model ``weights``; jobs are dealt round-robin."""
+        """Run ``jobs`` with the model ``weights``."""
         if self._local is not None:
             self._local.load_weights(weights)
             return [self._local.run(job) for job in jobs]
-        shares = [jobs[i :: self.workers] for i in range(self.workers)]
-        for conn, share in zip(self._conns, shares, strict=True):
-            conn.send((weights, share))
-        results: list[list[EpisodeData]] = []
-        for conn, proc in zip(self._conns, self._procs, strict=True):
-            try:
-                status, payload = conn.recv()
-            except EOFError:
-                raise RuntimeError(
-                    f"episode worker {proc.pid} died (exit {proc.exitcode})"
-                ) from None
-            if status != "ok":
-                raise RuntimeError(f"episode worker failed:\n{payload}")
-            results.append(payload)
-        ordered: list[EpisodeData] = [None] * len(jobs)  # type: ignore[list-item]
-        for w, share_results in enumerate(results):
-            for k, result in enumerate(share_results):
-                ordered[w + k * self.workers] = result
-        return ordered
+        from multiprocessing.connection import wait
+
+        for conn in self._conns:
+            conn.send(("weights", weights))
+        results: list[EpisodeData | None] = [None] * len(jobs)
+        busy: dict = {}  # connection -> index of the job it runs
+        pending = iter(range(len(jobs)))
+
+        def dispatch(conn) -> None:
+            index = next(pending, None)
+            if index is not None:
+                conn.send(("job", jobs[index]))
+                busy[conn] = index
+
+        for conn in self._conns:
+            dispatch(conn)
+        while busy:
+            for conn in wait(list(busy)):
+                proc = self._procs[self._conns.index(conn)]
+                try:
+                    status, payload = conn.recv()
+                except EOFError:
+                    raise RuntimeError(
+                        f"episode worker {proc.pid} died (exit {proc.exitcode})"
+                    ) from None
+                if status != "ok":
+                    raise RuntimeError(f"episode worker failed:\n{payload}")
+                results[busy.pop(conn)] = payload
+                dispatch(conn)
+        return results  # type: ignore[return-value]
 
     def close(self) -> None:
         for conn in self._conns:
