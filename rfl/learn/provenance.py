@@ -43,12 +43,14 @@ def _git(*args: str) -> str | None:
 def config_hash(cfg: DictConfig) -> str:
     """A short stable hash of the resolved config without ``seed`` (12 hex digits).
 
-    Two runs of one condition with different seeds share the hash; changing any other
-    value changes it.
+    Two runs of one condition with different seeds share the hash; changing any other value
+    changes it, except ``scale.workers``, which does not change a run's results (tested).
     """
     container = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(container, dict)
     container = {k: v for k, v in container.items() if k != "seed"}
+    if isinstance(container.get("scale"), dict):
+        container["scale"] = {k: v for k, v in container["scale"].items() if k != "workers"}
     text = json.dumps(container, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -150,7 +150,5 @@ def test_bad_learning_config_names_the_key(override, key):
 def test_two_worker_processes_give_the_same_metrics_as_one(tmp_path):
     train(_cfg("scale.workers=1"), tmp_path / "one", progress=False)
     train(_cfg("scale.workers=2"), tmp_path / "two", progress=False)
-    # Identical but for the config hash (the number of workers is part of the config).
-    ids = ["run_id", "config_hash"]
-    one, two = (_metrics(tmp_path / name).drop(columns=ids) for name in ("one", "two"))
-    pd.testing.assert_frame_equal(one, two)
+    # Identical, config hash included: the number of workers is not part of it.
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "one"), _metrics(tmp_path / "two"))
