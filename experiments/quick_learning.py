@@ -1,0 +1,98 @@
+"""Issue "learning": quick-scale learning curves, one run per (residual, uncertainty, seed).
+
+Runs (or resumes, or skips when finished) ``python -m rfl.run scale=quick`` for the
+settings below, then copies each run's tables into ``results/learning/`` (the run folders
+themselves are git-ignored), and writes ``results/learning/summary.csv`` (zero-shot and final
+evaluation success, wall time per run) and ``results/learning/curves.png`` (mean over seeds,
+a quarter std error bars).
+
+Usage::
+
+    python experiments/quick_learning.py                 # all settings, seeds 0 1 2
+    python experiments/quick_learning.py --seeds 0 --collect-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+SETTINGS = [("joint_feedback", "position"), ("effort", "orientation"), ("hybrid", "both")]
+RUNS = Path("results/runs/quick")
+OUT = Path("results/learning")
+
+
+def run_dir(residual: str, uncertainty: str, seed: int) -> Path:
+    return RUNS / f"{residual}-adaptive-{uncertainty}-proprio" / f"seed{seed}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--collect-only", action="store_true", help="do not train")
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for residual, uncertainty in SETTINGS:
+        for seed in args.seeds:
+            src = run_dir(residual, uncertainty, seed)
+            if not args.collect_only:
+                command = [
+                    sys.executable,
+                    "-m",
+                    "rfl.run",
+                    f"residual={residual}",
+                    f"uncertainty={uncertainty}",
+                    "scale=quick",
+                    f"seed={seed}",
+                ]
+                subprocess.run(command, check=True)
+            if not (src / "DONE").exists():
+                print(f"[quick_learning] {src} is not finished; left out", file=sys.stderr)
+                continue
+            dst = OUT / src.parent.name / src.name
+            dst.mkdir(parents=True, exist_ok=True)
+            for name in (
+                "metrics.csv",
+                "curriculum.csv",
+                "provenance.json",
+                "config.yaml",
+                "learning_curve.png",
+                "DONE",
+            ):
+                shutil.copy2(src / name, dst / name)
+            metrics = pd.read_csv(src / "metrics.csv")
+            evals = metrics[metrics["split"] == "eval"]
+            rows.append(
+                {
+                    "residual": residual,
+                    "uncertainty": uncertainty,
+                    "seed": seed,
+                    "zero_shot": evals["success_rate"].iloc[0],
+                    "final": evals["success_rate"].iloc[-1],
+                    "final_episodes": int(evals["episodes"].iloc[-1]),
+                    "train_episodes": int(metrics["episode"].max()),
+                    "wall_s": float(metrics["wall_s"].max()),
+                }
+            )
+    summary = pd.DataFrame(rows)
+    summary.to_csv(OUT / "summary.csv", index=False)
+    print(summary.to_string(index=False))
+    if rows:
+        from rfl.analysis.figures import learning_curves, save
+        from rfl.analysis.results import load_metrics
+
+        save(
+            learning_curves(load_metrics(OUT), title="quick scale, eval split, 0.25 std"),
+            OUT / "curves",
+        )
+        print(f"wrote {OUT}/summary.csv and curves.png")
+
+
+if __name__ == "__main__":
+    main()
