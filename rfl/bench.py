@@ -24,7 +24,8 @@ Figures (name: meaning):
   and 12 evaluation episodes in one process: rollouts, policy, PPO updates, curriculum,
   metrics and checkpoints) per physics step, over the ``mujoco.rollout`` replay per physics
   step of episodes of the same kind. ``train_s_per_episode`` is its wall time per episode.
-- ``parallel_speedup``: the same 16 episodes on 1 worker process over on 2.
+- ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2 (dispatched to
+  whichever worker is free; more episodes, less idle tail).
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
 """
@@ -242,7 +243,7 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     ratio = (train_s / env_steps) / (replay_s / replay_steps)
     # Parallel speed-up: the same 8 episode jobs on 1 and on 2 worker processes.
     pcfg = compose_config(["residual=hybrid", "uncertainty=both"])
-    jobs = [EpisodeJob("eval", 1000 + i, 0, 0.015, 0.1) for i in range(16)]
+    jobs = [EpisodeJob("eval", 1000 + i, 0, 0.015, 0.1) for i in range(32)]
     times = {}
     for workers in (1, 2):
         pool = EpisodePool(pcfg, workers)
