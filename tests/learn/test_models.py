@@ -24,15 +24,6 @@ OBS_DIM = 12  # tcp position 3 + Euler angles 3 + wrench 6 (§V-C)
 ACTION_DIM = 6
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: small ops are faster and the results independent of the host."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def _gen(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 

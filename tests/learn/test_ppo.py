@@ -10,15 +10,6 @@ from rfl.learn.models import RecurrentActorCritic, log_prob, sample_action
 from rfl.learn.ppo import PPOConfig, SequenceBatch, compute_gae, make_optimizer, ppo_update
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: small ops are faster and the results independent of the host."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def _gen(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
