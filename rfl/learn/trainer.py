@@ -289,7 +289,7 @@ class Trainer:
         c.train_faults_since_eval = 0
         c.eval_points += 1
         if self.progress:
-            last = self.rows[-2] if c.train_episodes else self.rows[-1]
+            last = next(row for row in reversed(self.rows) if row["split"] == EVAL)
             total = int(self.scale.train_episodes)
             print(
                 f"[rfl.run] {self.run_id} episode {c.train_episodes}/{total}: eval success "
