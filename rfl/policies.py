@@ -8,14 +8,11 @@ of ``rfl.run``; its mean action). Each is a callable ``timestep -> action (d,)``
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 from omegaconf import DictConfig, ListConfig
 
 from rfl.errors import ConfigError
-
-Policy = Callable[[object], np.ndarray]
+from rfl.sim.episode import Policy
 
 
 def make_policy(cfg: DictConfig, env) -> Policy:

@@ -179,6 +179,21 @@ class InsertionStateMachine:
         """True once the skill has ended, in success (DONE) or error (RECOVERY)."""
         return self.state in (State.DONE, State.RECOVERY)
 
+    @property
+    def preinsert_pos_m(self) -> np.ndarray:
+        """The pre-insert tcp position (3,), world frame, m (from the nominal hole only)."""
+        return self._preinsert_pos.copy()
+
+    @property
+    def preinsert_rot(self) -> np.ndarray:
+        """The tilted pre-insert tcp orientation (3, 3)."""
+        return self._rot_pre.copy()
+
+    @property
+    def preinsert_motion_s(self) -> float:
+        """Duration of this episode's motion to the pre-insert pose, s (set by ``reset``)."""
+        return self._motion_s
+
     def preinsert_check_due(self, t_s: float) -> bool:
         """Whether the tick at ``t_s`` checks the pre-insert goal (motion over, settled)."""
         return (

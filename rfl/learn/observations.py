@@ -211,7 +211,7 @@ class ObservationBuilder:
         if self.contacted(env):
             return fsm.contact_pos_m
         # The nominal pre-insert position (from the nominal hole pose only).
-        return fsm._preinsert_pos
+        return fsm.preinsert_pos_m
 
     def wrench_tcp(self, rot_tcp: np.ndarray, sensor: np.ndarray) -> np.ndarray:
         """Tared contact wrench on the peg, tcp frame, about the tcp point, unscaled, (6,).

@@ -43,7 +43,7 @@ def _run(controller: str, mode: str, action: np.ndarray | None, settle_s: float)
     env = build_env(cfg)
     timestep = env.reset()
     task = env.task
-    end_s = task.fsm._motion_s + settle_s
+    end_s = task.fsm.preinsert_motion_s + settle_s
     zero = np.zeros(env.action_spec().shape)
     while env.physics.data.time < end_s and not timestep.last():
         timestep = env.step(zero if action is None else action)
@@ -53,7 +53,6 @@ def _run(controller: str, mode: str, action: np.ndarray | None, settle_s: float)
 def residual_actions(controller: str) -> dict[str, np.ndarray]:
     """The constant action (in [-1, 1]^d) of each mode that asks for the 1 cm shift."""
     from rfl.config import compose_config
-    from rfl.control.fsm import _rot_y
     from rfl.control.kinematics import PandaKinematics
     from rfl.sim import build_env
     from rfl.sim.task import HOME_Q_RAD
@@ -63,8 +62,7 @@ def residual_actions(controller: str) -> dict[str, np.ndarray]:
     env.reset()
     fsm = env.task.fsm
     kin = PandaKinematics(cfg.world.peg_length_m)
-    rot_pre = _rot_y(cfg.fsm.preinsert_tilt_rad) @ np.diag([1.0, -1.0, -1.0])
-    q_pre = kin.ik(fsm._preinsert_pos, rot_pre, HOME_Q_RAD, max_iters=200)
+    q_pre = kin.ik(fsm.preinsert_pos_m, fsm.preinsert_rot, HOME_Q_RAD, max_iters=200)
     jac = kin.jacobian(q_pre)
     stiffness_y = float(cfg.controller.stiffness[1])
     wrench = np.array([0.0, stiffness_y * SHIFT_M, 0.0, 0.0, 0.0, 0.0])
