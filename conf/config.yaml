@@ -10,6 +10,9 @@ defaults:
   - observation: proprio
   - algo: ppo
   - scale: smoke
+  - variant: null      # a named combination of the groups above (conf/variant)
+  - experiment: null   # a paper figure's preset and its sweep (conf/experiment)
+  - override hydra/launcher: rfl_local  # one process per job: a crashed job ends alone
   - _self_
 
 seed: 0   # seeds everything, once, at the start of a run
@@ -26,7 +29,16 @@ hydra:
     # Deterministic from the config, so relaunching the same command resumes the run.
     dir: results/runs/${scale.name}/${residual.name}-${curriculum.name}-${uncertainty.name}-${observation.name}/seed${seed}
   sweep:
-    dir: results/sweeps/${scale.name}
-    subdir: ${hydra.job.override_dirname}
+    # A sweep's runs: results/sweeps/<scale>/<experiment or adhoc>/<the job's overrides>/seed<n>
+    # (experiment.sweep_subdir; presets name their own). rfl_dirname shortens a long override
+    # list to its first 80 characters plus a hash of the whole.
+    dir: results/sweeps/${scale.name}/${experiment.sweep_dir}
+    subdir: ${rfl_subdir:${experiment.sweep_subdir},${hydra.job.override_dirname},${seed}}
+  callbacks:
+    collect_and_plot:  # after a sweep: results.csv and figures/ in the sweep directory
+      _target_: rfl.sweep.callbacks.CollectAndPlot
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [seed, scale, experiment, scale.workers, hydra.launcher.n_jobs]

@@ -171,6 +171,48 @@ class FaultInjectionConfig:
 
     nan_action_episodes: list[int] = field(default_factory=list)
     divergence_episodes: list[int] = field(default_factory=list)
+    # Seeds whose run raises RuntimeError before any simulation (tests of sweep failures).
+    crash_seeds: list[int] = field(default_factory=list)
+
+
+@dataclass
+class VariantConfig:
+    """The ``variant`` group: one curve of a figure, a named combination of other groups.
+
+    A variant file (``conf/variant/<name>.yaml``, package ``_global_``) overrides groups and
+    keys, e.g. ``hybrid_fixed`` = ``residual=hybrid curriculum=fixed``; sweeping ``variant``
+    sweeps combinations that are not a cartesian product of groups.
+
+    Attributes:
+        name: the curve's label in metrics.csv and figures; empty: derived from the residual
+            mode and the curriculum (``hybrid``, ``hybrid_fixed``).
+    """
+
+    name: str = ""
+
+
+@dataclass
+class ExperimentConfig:
+    """The ``experiment`` group: one preset per paper figure or table (``conf/experiment``).
+
+    Attributes:
+        name: the preset (``none`` when training a single configuration).
+        figure: the ``python -m rfl.plot`` figure its results make (``fig5`` ...).
+        sweeps: by scale name, the sweep of ``-m`` (Hydra sweeper params: key -> comma
+            list or ``range(a,b)``); the command line's own sweep values replace these.
+        sweep_dir: folder of the sweep's runs, under ``results/sweeps/<scale>/``.
+        sweep_subdir: a job's folder in it (``hydra.sweep.subdir``); empty: the job's
+            overrides (without seed, scale, experiment), then ``seed<n>``.
+        train: false for a preset that only renders (``table1``): ``rfl.run`` draws its
+            figure into the run directory instead of training.
+    """
+
+    name: str = "none"
+    figure: str = ""
+    sweeps: dict[str, dict[str, str]] = field(default_factory=dict)
+    sweep_dir: str = "adhoc"
+    sweep_subdir: str = ""
+    train: bool = True
 
 
 @dataclass
@@ -189,6 +231,8 @@ class RflConfig:
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     scale: ScaleConfig = field(default_factory=ScaleConfig)
     inject_faults: FaultInjectionConfig = field(default_factory=FaultInjectionConfig)
+    variant: VariantConfig = field(default_factory=VariantConfig)
+    experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
 
 
 @dataclass
@@ -201,8 +245,32 @@ class EvaluateConfig(RflConfig):
     policy: PolicyConfig = field(default_factory=PolicyConfig)
 
 
+def run_dirname(override_dirname: str, limit: int = 80) -> str:
+    """A sweep job's folder name from its overrides (``hydra.job.override_dirname``).
+
+    ``""`` (only the seed swept) -> ``default``; longer than ``limit`` characters -> the first
+    ``limit`` characters, ``-``, and 8 hex digits of the whole, so names stay unique.
+    """
+    import hashlib
+    import re
+
+    name = re.sub(r"[/\\\[\]'\" ]", "_", override_dirname) or "default"
+    if len(name) <= limit:
+        return name
+    digest = hashlib.sha256(name.encode()).hexdigest()[:8]
+    return f"{name[:limit]}-{digest}"
+
+
+def sweep_subdir(preset: str, override_dirname: str, seed: int) -> str:
+    """``hydra.sweep.subdir``: the preset's ``experiment.sweep_subdir``, else
+    ``<run_dirname(override_dirname)>/seed<seed>``."""
+    return preset or f"{run_dirname(override_dirname)}/seed{seed}"
+
+
 def register_configs() -> None:
-    """Register the schemas in Hydra's ConfigStore (idempotent)."""
+    """Register the schemas in Hydra's ConfigStore and rfl's resolvers (idempotent)."""
+    if not OmegaConf.has_resolver("rfl_subdir"):
+        OmegaConf.register_new_resolver("rfl_subdir", sweep_subdir)
     cs = ConfigStore.instance()
     cs.store(name="rfl_schema", node=RflConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
@@ -215,6 +283,8 @@ def register_configs() -> None:
     cs.store(group="observation", name="observation_schema", node=ObservationConfig)
     cs.store(group="algo", name="algo_schema", node=AlgoConfig)
     cs.store(group="scale", name="scale_schema", node=ScaleConfig)
+    cs.store(group="variant", name="variant_schema", node=VariantConfig)
+    cs.store(group="experiment", name="experiment_schema", node=ExperimentConfig)
     register_curriculum(cs)
 
 
@@ -242,8 +312,34 @@ def _positive(cfg: Any, key: str) -> float:
     return float(value)
 
 
+def reject_added_keys(cfg: DictConfig, prefix: str = "") -> None:
+    """Raise :class:`ConfigError` for a key the schemas do not define.
+
+    A typo fails at composition (the schemas are structured), but Hydra's ``+key=value``
+    adds a key to a structured config without a word; this finds such keys.
+    """
+    import dataclasses
+
+    schema = OmegaConf.get_type(cfg)
+    if schema is None or not dataclasses.is_dataclass(schema):
+        return  # a plain dict node (e.g. fsm.timeouts_s): its keys are checked by validate
+    known = {f.name for f in dataclasses.fields(schema)}
+    for key in cfg:
+        path = f"{prefix}{key}"
+        if key not in known:
+            raise ConfigError(
+                path,
+                f"is not a config key of {schema.__name__} (added with '+'?); "
+                f"known keys: {sorted(known)}",
+            )
+        node = cfg._get_node(key)
+        if isinstance(node, DictConfig) and not node._is_missing() and not node._is_none():
+            reject_added_keys(node, prefix=f"{path}.")
+
+
 def validate(cfg: DictConfig) -> None:
     """Check ranges and geometry; raise :class:`ConfigError` naming the first bad key."""
+    reject_added_keys(cfg)
     for group in ("initial", "eval", "increment"):
         for axis in ("pos", "ori"):
             key = f"uncertainty.{group}.{axis}"

@@ -6,9 +6,11 @@ FIGURE is one of:
   fig5    the same with error bars 0.25 std (the paper's Fig. 5), a panel per uncertainty
   iqm     the same curves as IQM over seeds with 95 % stratified bootstrap intervals
   fig6    curriculum history of the training envs (pos_std, ori_std), bands 0.25 std
+  fig7    the hardware protocol: tilt std of the curriculum and training success, 0.5 std,
+          with the final evaluation success
   table1  Table I, the curriculum parameters of conf/uncertainty/*.yaml (needs no RESULTS)
 
-RESULTS is a results.csv written by ``python -m rfl.collect`` (fig6 then also reads the
+RESULTS is a results.csv written by ``python -m rfl.collect`` (fig6 and fig7 then also read the
 results_curriculum.csv beside it) or a sweep directory, which is collected in memory with
 the same checks as rfl.collect. Writes OUT/FIGURE.png, OUT/FIGURE.pdf and OUT/FIGURE.csv
 (the numbers drawn).
@@ -84,6 +86,35 @@ def _fig6_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:
     return figures.draw_curriculum(summary, title="curriculum of the training envs, 0.25 std")
 
 
+def _fig7_summary(
+    args: argparse.Namespace, metrics: pd.DataFrame, curriculum: pd.DataFrame | None
+) -> pd.DataFrame:
+    """Fig. 7: the tilt std of the curriculum and the training success rate (0.5 std bands),
+    plus the final evaluation success (the hardware protocol's 25 trials)."""
+    if curriculum is None:
+        raise ResultsError(
+            f"fig7 needs the curriculum table: '{args.results}' has no "
+            "results_curriculum.csv beside it; pass the sweep directory instead"
+        )
+    tilt = results.summarize_curriculum(curriculum, std_factor=0.5, quantities=["ori_std"])
+    train = results.summarize_curves(
+        metrics, split="train", std_factor=0.5, bin_episodes=args.bin_episodes
+    )
+    train = train.assign(quantity="train_success")
+    evals = metrics[metrics["split"] == "eval"]
+    last = evals[evals["episode"] == evals.groupby("run_id")["episode"].transform("max")]
+    final = last.groupby(["uncertainty", "variant"], as_index=False).agg(
+        center=("success_rate", "mean"), n_seeds=("seed", "nunique")
+    )
+    final = final.assign(quantity="final_eval_success", episode=last["episode"].max())
+    columns = ["uncertainty", "variant", "quantity", "episode", "n_seeds", "center"]
+    return pd.concat([tilt, train[[*columns, "lower", "upper"]], final[columns]], ignore_index=True)
+
+
+def _fig7_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:
+    return figures.protocol_figure(summary)
+
+
 def _table1_summary(args: argparse.Namespace, *_: object) -> pd.DataFrame:
     return results.table1_data(args.conf)
 
@@ -97,6 +128,7 @@ FIGURES: dict[str, FigureSpec] = {
     "fig5": _curves(std_factor=0.25),
     "iqm": FigureSpec(_iqm_summary, _iqm_draw),
     "fig6": FigureSpec(_fig6_summary, _fig6_draw),
+    "fig7": FigureSpec(_fig7_summary, _fig7_draw),
     "table1": FigureSpec(_table1_summary, _table1_draw, needs_results=False),
 }
 

@@ -5,13 +5,22 @@ Examples::
     python -m rfl.run residual=hybrid                        # scale=smoke: under a minute
     python -m rfl.run residual=joint_feedback uncertainty=position scale=quick seed=2
     python -m rfl.run -m residual=effort,hybrid seed=0,1,2   # a local sweep
+    python -m rfl.run -m experiment=fig5_contact scale=smoke  # a paper figure's preset
+    python -m rfl.run experiment=table1                      # Table I, no training
 
 The run directory (``hydra.run.dir``; by default derived from the config, so relaunching the
 same command finds it) receives ``config.yaml`` (resolved), ``overrides.yaml``,
 ``provenance.json``, ``metrics.csv`` (one row per evaluation point and split),
 ``curriculum.csv``, ``checkpoint.pt`` (atomic, after every evaluation point), the figure
 ``learning_curve.png`` (and ``.pdf``) and ``DONE`` when finished. Relaunching resumes from
-the checkpoint; a finished run is skipped.
+the checkpoint; a finished run is skipped; a directory holding a run of another config is
+moved aside (``.superseded/``) before the new run starts.
+
+With ``-m`` every job runs as its own process (``hydra/launcher=rfl_local``, one per core)
+or as a Slurm job (``hydra/launcher=rfl_submitit_slurm``, docs/cluster.md). Finished jobs
+are skipped, a failed job does not stop the others, the sweep ends with a summary naming
+the failed jobs (``sweep_summary.txt``) and exit status 1 if any failed; otherwise the sweep
+directory receives ``results.csv`` and ``figures/``.
 """
 
 from __future__ import annotations
@@ -33,8 +42,11 @@ def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
     """Validate, write the run's records, train (or resume); returns the metrics table."""
     from rfl.learn.provenance import atomic_write_text, config_hash, provenance
     from rfl.learn.trainer import DONE, Trainer
+    from rfl.sweep.supersede import supersede_stale_run
 
     validate(cfg)
+    if cfg.seed in cfg.inject_faults.crash_seeds:
+        raise RuntimeError(f"inject_faults.crash_seeds: seed {cfg.seed} crashes on purpose")
     run_dir.mkdir(parents=True, exist_ok=True)
     done = run_dir / DONE
     if done.exists() and done.read_text().strip() == config_hash(cfg):
@@ -42,11 +54,23 @@ def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
         import pandas as pd
 
         return pd.read_csv(run_dir / "metrics.csv")
+    moved = supersede_stale_run(run_dir, config_hash(cfg))
+    if moved is not None:
+        print(f"[rfl.run] the config changed: moved the old run to {moved}", file=sys.stderr)
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(cfg), indent=2))
     metrics = Trainer(cfg, run_dir, progress=progress).train()
     plot_run(run_dir, f"{cfg.residual.name}, uncertainty={cfg.uncertainty.name}, seed {cfg.seed}")
     return metrics
+
+
+def render_only(cfg: DictConfig, run_dir: Path) -> None:
+    """A preset without training (``experiment=table1``): draw its figure into ``run_dir``."""
+    from rfl.plot import main as plot_main
+
+    validate(cfg)
+    if plot_main([cfg.experiment.figure, "--out", str(run_dir)]) != 0:
+        raise ConfigError("experiment.figure", f"could not draw '{cfg.experiment.figure}'")
 
 
 def plot_run(run_dir: Path, title: str) -> None:
@@ -67,6 +91,9 @@ def main(cfg: DictConfig) -> None:
     (run_dir).mkdir(parents=True, exist_ok=True)
     (run_dir / "overrides.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(overrides)))
     try:
+        if not cfg.experiment.train:
+            render_only(cfg, run_dir)
+            return
         metrics = train(cfg, run_dir)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)

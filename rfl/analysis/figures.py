@@ -223,6 +223,35 @@ def draw_curriculum(summary: pd.DataFrame, *, title: str = "") -> Figure:
     return fig
 
 
+def protocol_figure(summary: pd.DataFrame) -> Figure:
+    """Fig. 7 from ``rfl.plot``'s fig7 summary: the tilt std the curriculum reached and the
+    training success rate against episodes (mean over seeds, bands), the final evaluation
+    success in the title."""
+    fig, (ax_tilt, ax_success) = new_figure(2, sharey=False)
+    for ax, quantity, label in (
+        (ax_tilt, "ori_std", "orientation std (rad)"),
+        (ax_success, "train_success", "training success rate"),
+    ):
+        rows = summary[summary["quantity"] == quantity].sort_values("episode")
+        x = rows["episode"].to_numpy()
+        ax.plot(x, rows["center"], "o-", ms=3, color="C0")
+        ax.fill_between(x, rows["lower"], rows["upper"], color="C0", alpha=0.25, lw=0)
+        ax.set_xlabel("training episodes")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    ax_success.set_ylim(-0.02, 1.02)
+    final = summary[summary["quantity"] == "final_eval_success"]
+    title = "hardware protocol in simulation, bands 0.5 std"
+    if not final.empty:
+        row = final.iloc[0]
+        title += (
+            f"; final evaluation success {row['center']:.2f} "
+            f"(mean of {int(row['n_seeds'])} seeds; paper, on the robot: 0.92)"
+        )
+    fig.suptitle(title)
+    return fig
+
+
 TABLE1_COLUMN_LABELS: dict[str, str] = {
     "position": "Only\nposition",
     "orientation": "Only\norientation",

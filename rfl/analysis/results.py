@@ -147,7 +147,8 @@ class ResultsError(RflError):
 
 
 def find_runs(sweep_dir: str | Path) -> list[Path]:
-    """Every run directory under ``sweep_dir``, at any depth, sorted.
+    """Every run directory under ``sweep_dir``, at any depth, sorted; hidden folders
+    (``.superseded/`` runs of an old config, ``.submitit/``) are not read.
 
     Raises:
         ResultsError: if ``sweep_dir`` is not a directory.
@@ -155,7 +156,11 @@ def find_runs(sweep_dir: str | Path) -> list[Path]:
     root = Path(sweep_dir)
     if not root.is_dir():
         raise ResultsError(f"sweep directory '{root}' does not exist or is not a directory")
-    return sorted(p.parent for p in root.rglob(METRICS_FILE) if p.is_file())
+    return sorted(
+        p.parent
+        for p in root.rglob(METRICS_FILE)
+        if p.is_file() and not any(part.startswith(".") for part in p.relative_to(root).parts)
+    )
 
 
 def _run_key(run: Path, root: Path) -> str:

@@ -44,13 +44,21 @@ def config_hash(cfg: DictConfig) -> str:
     """A short stable hash of the resolved config without ``seed`` (12 hex digits).
 
     Two runs of one condition with different seeds share the hash; changing any other value
-    changes it, except ``scale.workers``, which does not change a run's results (tested).
+    changes it, except those that do not change a run's results: ``scale.workers`` (tested),
+    the labels ``variant`` and ``experiment`` (the preset that swept it) and the test hook
+    ``inject_faults.crash_seeds`` (a run it touches never finishes).
     """
     container = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(container, dict)
-    container = {k: v for k, v in container.items() if k != "seed"}
+    container = {
+        k: v for k, v in container.items() if k not in ("seed", "variant", "experiment", "hydra")
+    }
     if isinstance(container.get("scale"), dict):
         container["scale"] = {k: v for k, v in container["scale"].items() if k != "workers"}
+    if isinstance(container.get("inject_faults"), dict):
+        container["inject_faults"] = {
+            k: v for k, v in container["inject_faults"].items() if k != "crash_seeds"
+        }
     text = json.dumps(container, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

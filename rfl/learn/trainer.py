@@ -65,7 +65,11 @@ class Counters:
 
 
 def variant_name(cfg: DictConfig) -> str:
-    """The curve's label: the residual mode, with the curriculum if it is not adaptive."""
+    """The curve's label: ``variant.name`` if set, else the residual mode, with the
+    curriculum if it is not adaptive (``hybrid``, ``hybrid_fixed``)."""
+    label = OmegaConf.select(cfg, "variant.name", default="")
+    if label:
+        return str(label)
     name = cfg.residual.name
     return name if cfg.curriculum.name == "adaptive" else f"{name}_{cfg.curriculum.name}"
 

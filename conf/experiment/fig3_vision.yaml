@@ -1,0 +1,29 @@
+# @package _global_
+# Fig. 3: residual feedback against residual policy learning, vision observation (CNN),
+# 1.6 cm position uncertainty throughout (curriculum=fixed at the position group's eval
+# std, 0.016 m). Joint effort action with b = 0, 10, 100 buffer steps, the strict state
+# machine, and joint position feedback. Paper: 30 seeds.
+defaults:
+  - override /observation: vision
+  - override /uncertainty: position
+  - override /curriculum: fixed
+experiment:
+  name: fig3_vision
+  figure: fig3
+  sweep_subdir: ${variant.name}/seed${seed}
+  sweep_dir: fig3_vision
+  sweeps:
+    smoke:
+      seed: range(0,2)
+      variant: effort_b0,joint_feedback_preinsert
+    quick:
+      seed: range(0,3)
+      variant: effort_b0,effort_b10,effort_b100,effort_strict,joint_feedback_preinsert
+    paper:
+      seed: range(0,30)
+      variant: effort_b0,effort_b10,effort_b100,effort_strict,joint_feedback_preinsert
+hydra:
+  sweeper:
+    params:
+      seed: ${experiment.sweeps.${scale.name}.seed}
+      variant: ${experiment.sweeps.${scale.name}.variant}

@@ -1,0 +1,29 @@
+# @package _global_
+# Fig. 7: the hardware protocol in simulation. Hybrid residual; the curriculum starts at
+# 5 mm and 0.015 rad and adapts only the tilt, by 0.0025 rad, over 15-episode windows;
+# training only (no evaluation points while it trains), then 25 evaluation trials at
+# 0.08 rad. 2 seeds. The paper reports 0.92 success on the robot.
+defaults:
+  - override /variant: hybrid
+  - override /uncertainty: hardware
+  - override /curriculum: adaptive
+curriculum:
+  window: 15
+  adapt: [ori]
+scale:
+  eval_interval: ${scale.train_episodes}   # no evaluation point before the end
+  zero_shot_episodes: 25
+  final_eval_episodes: 25
+experiment:
+  name: fig7_protocol
+  figure: fig7
+  sweep_subdir: seed${seed}
+  sweep_dir: fig7_protocol
+  sweeps:
+    smoke: {seed: "range(0,2)"}
+    quick: {seed: "range(0,2)"}
+    paper: {seed: "range(0,2)"}
+hydra:
+  sweeper:
+    params:
+      seed: ${experiment.sweeps.${scale.name}.seed}

@@ -1,0 +1,233 @@
+"""Sweep bookkeeping shared by the launchers: which jobs to run, progress, the failure summary.
+
+A sweep is a list of jobs, each a list of Hydra overrides. For each job the launcher composes
+its config (as the job itself will), resolves its run directory
+(``hydra.sweep.dir/hydra.sweep.subdir``) and its config hash
+(:func:`rfl.learn.provenance.config_hash`). A job whose run directory holds a ``DONE``
+marker with the same hash is finished and skipped; a marker with another hash means the
+config changed and the job runs again (``rfl.run`` moves the old run aside first, see
+:func:`rfl.sweep.supersede.supersede_stale_run`).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import JobReturn, JobStatus, filter_overrides
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+DONE = "DONE"  # the completion marker written by rfl.learn.trainer.Trainer
+JOB_LOG = "job.log"  # a locally launched job's stdout and stderr
+SUMMARY = "sweep_summary.txt"  # the last sweep's outcome, in the sweep directory
+
+
+class SweepJobError(RuntimeError):
+    """A sweep job ended without finishing its run (non-zero exit, signal, exception)."""
+
+
+@dataclass
+class SweepJob:
+    """One job of a sweep.
+
+    Attributes:
+        index: the job's number in the sweep (``hydra.job.num``).
+        overrides: its Hydra overrides (the sweep's and the command line's).
+        run_dir: where the job writes its run (``hydra.sweep.dir/hydra.sweep.subdir``).
+        config_hash: the hash its ``DONE`` marker must hold for it to count as finished.
+        sweep_config: the job's composed config, ``hydra`` node included.
+    """
+
+    index: int
+    overrides: list[str]
+    run_dir: Path
+    config_hash: str
+    sweep_config: DictConfig
+    label: str = ""
+    """The overrides that tell this job from the sweep's others (e.g. ``seed=3``)."""
+
+    def is_finished(self) -> bool:
+        """Whether the run directory holds a completion marker for this very config."""
+        marker = self.run_dir / DONE
+        return marker.is_file() and marker.read_text().strip() == self.config_hash
+
+    def job_return(self, status: JobStatus, value: object = None) -> JobReturn:
+        """A Hydra :class:`JobReturn` for this job (``value``: the exception if it failed)."""
+        task_cfg = self.sweep_config.copy()
+        with open_dict(task_cfg):
+            hydra_cfg = task_cfg.pop("hydra")
+        return JobReturn(
+            overrides=self.overrides,
+            cfg=task_cfg,
+            hydra_cfg=hydra_cfg,
+            working_dir=str(self.run_dir),
+            task_name=str(hydra_cfg.job.name),
+            status=status,
+            _return_value=value,
+        )
+
+
+def plan_jobs(
+    hydra_context: object, config: DictConfig, job_overrides: list[list[str]], first_index: int
+) -> list[SweepJob]:
+    """Compose every job's config and resolve its run directory and config hash.
+
+    Args:
+        hydra_context: the launcher's Hydra context (its ``config_loader`` composes jobs).
+        config: the sweep's config, as given to the launcher's ``setup``.
+        job_overrides: one list of override strings per job.
+        first_index: the first job's number.
+
+    Returns:
+        One :class:`SweepJob` per job, in order.
+    """
+    from rfl.learn.provenance import config_hash
+
+    jobs = []
+    for offset, overrides in enumerate(job_overrides):
+        sweep_config = hydra_context.config_loader.load_sweep_config(config, list(overrides))
+        with open_dict(sweep_config.hydra.job):
+            sweep_config.hydra.job.num = first_index + offset
+        HydraConfig.instance().set_config(sweep_config)
+        run_dir = Path(str(sweep_config.hydra.sweep.dir)) / str(sweep_config.hydra.sweep.subdir)
+        task_cfg = sweep_config.copy()
+        with open_dict(task_cfg):
+            task_cfg.pop("hydra")
+        jobs.append(
+            SweepJob(
+                index=first_index + offset,
+                overrides=list(overrides),
+                run_dir=run_dir,
+                config_hash=config_hash(task_cfg),
+                sweep_config=sweep_config,
+            )
+        )
+    HydraConfig.instance().set_config(config)
+    _label_jobs(jobs)
+    return jobs
+
+
+def _label_jobs(jobs: list[SweepJob]) -> None:
+    """Label each job by the overrides whose values differ between the sweep's jobs."""
+    shown = [filter_overrides(job.overrides) for job in jobs]
+    values: dict[str, set[str]] = {}
+    for overrides in shown:
+        for item in overrides:
+            key, _, value = item.partition("=")
+            values.setdefault(key, set()).add(value)
+    varying = {key for key, seen in values.items() if len(seen) > 1}
+    for job, overrides in zip(jobs, shown, strict=True):
+        own = [item for item in overrides if item.partition("=")[0] in varying]
+        job.label = " ".join(own or overrides) or "(no overrides)"
+
+
+ERROR_LINE = re.compile(r"^[\w.]*(Error|Exception|Failed|Interrupt)\b.*:")
+
+
+def failure_line(log_text: str) -> str:
+    """The most telling line of a failed job's log: its last exception line, else its last."""
+    lines = [line.strip() for line in log_text.splitlines() if line.strip()]
+    for line in reversed(lines):
+        if ERROR_LINE.match(line) or line.startswith("error:"):
+            return line
+    lines = [line for line in lines if not line.startswith("Set the environment variable")]
+    return lines[-1] if lines else ""
+
+
+def format_duration(seconds: float) -> str:
+    """``75`` -> ``1m15s``; ``3725`` -> ``1h02m``."""
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds}s"
+    if seconds < 3600:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds // 3600}h{(seconds % 3600) // 60:02d}m"
+
+
+class SweepProgress:
+    """Counts the sweep's jobs and prints a progress line with an ETA when one ends.
+
+    The ETA is the mean wall time of the jobs that ran here, times the jobs still to end,
+    over the number that run at once.
+    """
+
+    def __init__(self, total: int, parallel: int, stream: TextIO) -> None:
+        self.total, self.parallel, self.stream = total, max(1, parallel), stream
+        self.start = time.monotonic()
+        self.finished = self.failed = self.skipped = 0
+        self.durations: list[float] = []
+        self.failures: list[tuple[SweepJob, str]] = []
+
+    @property
+    def ended(self) -> int:
+        return self.finished + self.failed + self.skipped
+
+    def skip(self, job: SweepJob) -> None:
+        self.skipped += 1
+        print(
+            f"[sweep] #{job.index} {job.label}: finished before (DONE); skipped", file=self.stream
+        )
+
+    def end(self, job: SweepJob, ok: bool, seconds: float, reason: str = "") -> None:
+        """Record a job's end (``reason``: why it failed) and print the progress line."""
+        self.durations.append(seconds)
+        if ok:
+            self.finished += 1
+        else:
+            self.failed += 1
+            self.failures.append((job, reason))
+            print(f"[sweep] #{job.index} {job.label}: FAILED: {reason}", file=self.stream)
+        print(self.line(), file=self.stream, flush=True)
+
+    def line(self) -> str:
+        elapsed = time.monotonic() - self.start
+        remaining = self.total - self.ended
+        text = (
+            f"[sweep] {self.ended}/{self.total} ended ({self.finished} finished, "
+            f"{self.failed} failed, {self.skipped} skipped), elapsed {format_duration(elapsed)}"
+        )
+        if remaining and self.durations:
+            mean = sum(self.durations) / len(self.durations)
+            eta = mean * -(-remaining // self.parallel)
+            text += f", ETA {format_duration(eta)}"
+        return text
+
+    def summary(self) -> str:
+        """The sweep's outcome; every failed job with its overrides, run dir and reason."""
+        lines = [self.line().replace("[sweep] ", "sweep: ", 1)]
+        if self.failures:
+            lines.append(f"FAILED jobs ({len(self.failures)}):")
+            for job, reason in self.failures:
+                lines.append(f"  #{job.index} {job.label}")
+                lines.append(f"      run dir: {job.run_dir}")
+                lines.append(f"      reason:  {reason}")
+        else:
+            lines.append("failed jobs: none")
+        return "\n".join(lines)
+
+    def write_summary(self, sweep_dir: Path) -> Path:
+        """Print the summary and write it to ``sweep_dir/sweep_summary.txt``."""
+        text = self.summary()
+        print(text, file=self.stream, flush=True)
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        path = sweep_dir / SUMMARY
+        path.write_text(text + "\n")
+        return path
+
+
+def sweep_failed(progress: SweepProgress) -> SweepJobError | None:
+    """The error a sweep with failed jobs ends with (Hydra then exits 1), or None."""
+    if not progress.failures:
+        return None
+    names = "; ".join(f"#{job.index} {job.label}" for job, _ in progress.failures)
+    return SweepJobError(f"{len(progress.failures)} of {progress.total} sweep jobs failed: {names}")
+
+
+def select_int(config: DictConfig, key: str, default: int) -> int:
+    """An integer from the sweep's config, or ``default`` where the key is absent."""
+    value = OmegaConf.select(config, key)
+    return default if value is None else int(value)

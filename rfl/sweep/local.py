@@ -1,0 +1,200 @@
+"""The local parallel launcher (``hydra/launcher=rfl_local``, the default of ``rfl.run -m``).
+
+Every job runs as its own process, ``python -m rfl.run <its overrides>
+hydra.run.dir=<its run dir>``, exactly the single run a user could relaunch by hand, with
+its stdout and stderr in ``<run dir>/job.log``. A job that raises, is killed or crashes the
+interpreter ends as a failed job; the other jobs go on (joblib's pool ends the whole sweep
+when one worker dies). Finished jobs (``DONE`` with the same config hash) are skipped. When
+all jobs have ended the launcher prints and writes ``sweep_summary.txt`` naming every failed
+job, and Hydra exits 1 if any failed.
+
+``n_jobs`` defaults to one process per core: ``cpu_count // scale.workers`` jobs at once.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hydra.core.utils import JobReturn, JobStatus
+from hydra.plugins.launcher import Launcher
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig
+
+from rfl.sweep.jobs import (
+    JOB_LOG,
+    SweepJob,
+    SweepJobError,
+    SweepProgress,
+    failure_line,
+    plan_jobs,
+    select_int,
+    sweep_failed,
+)
+
+
+@dataclass
+class RflLocalLauncherConf:
+    """``hydra/launcher=rfl_local``.
+
+    Attributes:
+        n_jobs: jobs at once; null: one process per core (``cpu_count // scale.workers``).
+        module: the Hydra app each job runs as ``python -m <module>``.
+        poll_s: how often the launcher looks at its running jobs, in s.
+    """
+
+    _target_: str = "hydra_plugins.rfl_launchers.rfl_launchers.RflLocalLauncher"
+    n_jobs: int | None = None
+    module: str = "rfl.run"
+    poll_s: float = 0.2
+
+
+@dataclass
+class _Running:
+    job: SweepJob
+    process: subprocess.Popen
+    log: Any
+    start: float
+
+
+def quote_override_value(value: str) -> str:
+    """``value`` as a quoted Hydra override value (paths hold ``=`` and ``,``)."""
+    return "'" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def _reason(returncode: int, log_path: Path) -> str:
+    """Why a job process ended badly: its signal or exit status and its log's last line."""
+    if returncode < 0:
+        try:
+            cause = f"killed by {signal.Signals(-returncode).name}"
+        except ValueError:
+            cause = f"killed by signal {-returncode}"
+    else:
+        cause = f"exit status {returncode}"
+    try:
+        last = failure_line(log_path.read_text(errors="replace"))
+    except OSError:
+        last = ""
+    return f"{cause}: {last}; log {log_path}" if last else f"{cause}; log {log_path}"
+
+
+class RflLocalLauncher(Launcher):
+    """Runs a sweep's jobs as separate processes, ``n_jobs`` at once (see module doc)."""
+
+    def __init__(self, n_jobs: int | None = None, module: str = "rfl.run", poll_s: float = 0.2):
+        if n_jobs is not None and n_jobs < 1:
+            raise ValueError(f"hydra.launcher.n_jobs must be >= 1 or null, got {n_jobs}")
+        self.n_jobs, self.module, self.poll_s = n_jobs, module, poll_s
+        self.config: DictConfig | None = None
+        self.hydra_context: HydraContext | None = None
+
+    def setup(
+        self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
+    ) -> None:
+        self.config, self.hydra_context = config, hydra_context
+
+    def parallel_jobs(self) -> int:
+        """``n_jobs``, or one process per core given each run's ``scale.workers``."""
+        if self.n_jobs is not None:
+            return self.n_jobs
+        assert self.config is not None
+        workers = max(1, select_int(self.config, "scale.workers", 1))
+        return max(1, (os.cpu_count() or 1) // workers)
+
+    def command(self, job: SweepJob) -> list[str]:
+        """The job's command line (the run it makes is the same as a sweep job's)."""
+        return [
+            sys.executable,
+            "-m",
+            self.module,
+            *job.overrides,
+            f"hydra.run.dir={quote_override_value(str(job.run_dir))}",
+            f"hydra.job.num={job.index}",
+        ]
+
+    def launch(
+        self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
+    ) -> Sequence[JobReturn]:
+        assert self.config is not None and self.hydra_context is not None
+        jobs = plan_jobs(
+            self.hydra_context, self.config, [list(o) for o in job_overrides], initial_job_idx
+        )
+        parallel = self.parallel_jobs()
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        print(
+            f"[sweep] {len(jobs)} jobs in {sweep_dir}, {parallel} at once "
+            f"(logs: <run dir>/{JOB_LOG})",
+            file=sys.stderr,
+            flush=True,
+        )
+        progress = SweepProgress(len(jobs), parallel, sys.stderr)
+        status: dict[int, JobStatus] = {}
+        pending = []
+        for job in jobs:
+            if job.is_finished():
+                progress.skip(job)
+                status[job.index] = JobStatus.COMPLETED
+            else:
+                pending.append(job)
+        running: list[_Running] = []
+        try:
+            while pending or running:
+                while pending and len(running) < parallel:
+                    running.append(self._start(pending.pop(0)))
+                time.sleep(self.poll_s)
+                for item in list(running):
+                    code = item.process.poll()
+                    if code is None:
+                        continue
+                    item.log.close()
+                    running.remove(item)
+                    log_path = item.job.run_dir / JOB_LOG
+                    ok = code == 0 and item.job.is_finished()
+                    reason = "" if ok else _reason(code, log_path)
+                    if code == 0 and not ok:
+                        reason = f"exit status 0 but no DONE marker; log {log_path}"
+                    progress.end(item.job, ok, time.monotonic() - item.start, reason)
+                    status[item.job.index] = JobStatus.COMPLETED if ok else JobStatus.FAILED
+        except BaseException:
+            self._stop(running)
+            raise
+        progress.write_summary(sweep_dir)
+        error = sweep_failed(progress) or SweepJobError("no failure")
+        return [
+            job.job_return(
+                status[job.index], None if status[job.index] is JobStatus.COMPLETED else error
+            )
+            for job in jobs
+        ]
+
+    def _start(self, job: SweepJob) -> _Running:
+        job.run_dir.mkdir(parents=True, exist_ok=True)
+        log = open(job.run_dir / JOB_LOG, "a")  # noqa: SIM115  (closed when the job ends)
+        log.write(f"$ {' '.join(self.command(job))}\n")
+        log.flush()
+        process = subprocess.Popen(
+            self.command(job), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+        )
+        return _Running(job, process, log, time.monotonic())
+
+    @staticmethod
+    def _stop(running: list[_Running]) -> None:
+        """Interrupted: stop the running jobs (they resume from their checkpoints)."""
+        for item in running:
+            item.process.terminate()
+        deadline = time.monotonic() + 10.0
+        for item in running:
+            try:
+                item.process.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                item.process.kill()
+            item.log.close()
+        if running:
+            print(f"[sweep] interrupted: stopped {len(running)} running jobs", file=sys.stderr)

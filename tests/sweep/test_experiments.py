@@ -1,0 +1,141 @@
+"""The paper's presets: each composes at every scale, and fig5_contact runs end to end."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from matplotlib.image import imread
+
+from rfl.config import CONF_DIR, compose_config
+
+REPO = Path(__file__).resolve().parents[2]
+PRESETS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+SCALES = ("smoke", "quick", "paper")
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize("preset", PRESETS)
+def test_every_preset_composes_at_every_scale_with_its_sweep(preset, scale):
+    cfg = compose_config([f"experiment={preset}", f"scale={scale}"])
+    assert cfg.experiment.name == preset
+    assert cfg.experiment.figure
+    if cfg.experiment.train:
+        sweep = cfg.experiment.sweeps[scale]
+        assert "seed" in sweep, f"{preset} at {scale} sweeps no seeds"
+
+
+def test_the_presets_set_what_the_paper_describes():
+    fig5 = compose_config(["experiment=fig5_contact", "scale=paper"]).experiment.sweeps.paper
+    assert fig5.seed == "range(0,40)"
+    assert set(fig5.uncertainty.split(",")) == {"position", "orientation", "both"}
+    assert set(fig5.variant.split(",")) == {
+        "effort",
+        "wrench",
+        "joint_feedback",
+        "pose_feedback",
+        "hybrid",
+        "scratch",
+        "hybrid_fixed",
+    }
+    fig3 = compose_config(["experiment=fig3_vision", "variant=effort_b100"])
+    assert fig3.observation.name == "vision" and fig3.uncertainty.eval.pos == 0.016
+    assert fig3.residual.name == "effort" and fig3.residual.buffer_steps == 100
+    assert fig3.experiment.sweeps.paper.seed == "range(0,30)"
+    assert compose_config(["experiment=fig3_vision", "variant=effort_strict"]).fsm.strict
+    fig7 = compose_config(["experiment=fig7_protocol", "scale=quick"])
+    assert fig7.residual.name == "hybrid" and list(fig7.curriculum.adapt) == ["ori"]
+    assert fig7.curriculum.window == 15 and fig7.uncertainty.increment.ori == 0.0025
+    assert fig7.uncertainty.initial.pos == 0.005 and fig7.uncertainty.initial.ori == 0.015
+    assert fig7.uncertainty.eval.ori == 0.08 and fig7.scale.final_eval_episodes == 25
+    assert fig7.scale.eval_interval == fig7.scale.train_episodes  # train only
+    assert fig7.experiment.sweeps.paper.seed == "range(0,2)"
+    fixed = compose_config(["variant=hybrid_fixed"])
+    assert fixed.residual.name == "hybrid" and fixed.curriculum.name == "fixed"
+
+
+def test_table1_preset_renders_without_training(tmp_path):
+    out = tmp_path / "table1"
+    done = subprocess.run(
+        [sys.executable, "-m", "rfl.run", "experiment=table1", f"hydra.run.dir={out}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    table = pd.read_csv(out / "table1.csv")
+    assert {"position", "orientation", "both"} <= set(table.columns)
+    assert imread(out / "table1.png").std() > 0
+    assert not (out / "metrics.csv").exists()
+
+
+def _nonempty_png(path: Path) -> None:
+    image = imread(path)
+    assert image.shape[0] > 100 and image.shape[1] > 100
+    assert image.std() > 0.01, f"{path} is blank"
+
+
+@pytest.mark.slow
+def test_fig5_contact_smoke_sweep_runs_to_a_figure(tmp_path):
+    """The CI pipeline: python -m rfl.run -m experiment=fig5_contact scale=smoke."""
+    sweep = tmp_path / "fig5"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rfl.run",
+            "-m",
+            "experiment=fig5_contact",
+            "scale=smoke",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    results = pd.read_csv(sweep / "results.csv")
+    assert results["seed"].nunique() >= 2
+    assert results["variant"].nunique() >= 2
+    assert set(results["variant"]) == {"hybrid", "hybrid_fixed"}
+    for name in ("fig5", "iqm"):
+        _nonempty_png(sweep / "figures" / f"{name}.png")
+        assert (sweep / "figures" / f"{name}.pdf").stat().st_size > 1000
+        drawn = pd.read_csv(sweep / "figures" / f"{name}.csv")
+        assert set(drawn["variant"]) == {"hybrid", "hybrid_fixed"}
+        assert drawn["n_seeds"].min() >= 2
+    # rfl.plot from the collected table (smoke runs are too short for a curriculum window).
+    out = tmp_path / "plots"
+    for figure in ("fig5", "fig3", "iqm"):
+        plotted = subprocess.run(
+            [sys.executable, "-m", "rfl.plot", figure, str(sweep / "results.csv"), "--out", out],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert plotted.returncode == 0, plotted.stderr[-2000:]
+        _nonempty_png(out / f"{figure}.png")
+    # A relaunch skips all four runs and redraws.
+    again = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rfl.run",
+            "-m",
+            "experiment=fig5_contact",
+            "scale=smoke",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert again.stderr.count("skipped") >= 4
