@@ -41,7 +41,9 @@ def main() -> None:
     for residual, uncertainty in SETTINGS:
         for seed in args.seeds:
             src = run_dir(residual, uncertainty, seed)
-            if not args.collect_only:
+            # A finished run is kept even when the config has changed since (rfl.run would
+            # move it aside and train again); its config.yaml and hash are in its tables.
+            if not args.collect_only and not (src / "DONE").exists():
                 command = [
                     sys.executable,
                     "-m",

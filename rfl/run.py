@@ -65,12 +65,16 @@ def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
 
 
 def render_only(cfg: DictConfig, run_dir: Path) -> None:
-    """A preset without training (``experiment=table1``): draw its figure into ``run_dir``."""
+    """A preset without training (``experiment=table1``): draw its figure into ``run_dir``,
+    then write the completion marker (so a sweep of it counts as finished)."""
+    from rfl.learn.provenance import atomic_write_text, config_hash
+    from rfl.learn.trainer import DONE
     from rfl.plot import main as plot_main
 
     validate(cfg)
     if plot_main([cfg.experiment.figure, "--out", str(run_dir)]) != 0:
         raise ConfigError("experiment.figure", f"could not draw '{cfg.experiment.figure}'")
+    atomic_write_text(run_dir / DONE, config_hash(cfg) + "\n")
 
 
 def plot_run(run_dir: Path, title: str) -> None:

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 from hydra.errors import ConfigCompositionException
 
+from rfl.config import CONF_DIR, compose_config
 from rfl.errors import ConfigError
 from rfl.sim import build_env
 
@@ -61,3 +66,185 @@ def test_the_config_reference_in_docs_is_up_to_date():
 
     committed = (Path(__file__).resolve().parents[1] / "docs" / "config.md").read_text()
     assert committed == reference_markdown(), "regenerate: python -m rfl.config > docs/config.md"
+
+
+# ---- keys added with '+', typos, ranges; every option of every group ---------------------
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("+foo=1", "foo"),
+        ("+scale.foo=1", "scale.foo"),
+        ("+uncertainty.eval.bar=0.1", "uncertainty.eval.bar"),
+        ("+inject_faults.crash=[1]", "inject_faults.crash"),
+    ],
+)
+def test_a_key_added_with_plus_fails_naming_it(make_cfg, override, key):
+    with pytest.raises(ConfigError) as info:
+        make_cfg(override)
+    assert info.value.key == key
+    assert f"'{key}'" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("scale.train_episode=3", "scale.train_episode"),
+        ("seeed=1", "seeed"),
+        ("residual.scael=[1.0]", "residual.scael"),
+    ],
+)
+def test_a_typo_fails_at_composition_naming_the_key(make_cfg, override, key):
+    with pytest.raises(ConfigCompositionException) as info:
+        make_cfg(override)
+    assert key in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("scale.train_episodes=0", "scale.train_episodes"),
+        ("scale.n_eval_envs=0", "scale.n_eval_envs"),
+        ("scale.workers=-1", "scale.workers"),
+        ("uncertainty.eval.pos=-1", "uncertainty.eval.pos"),
+        ("uncertainty.increment.ori=nan", "uncertainty.increment.ori"),
+        ("residual.buffer_steps=-1", "residual.buffer_steps"),
+        ("residual.scale=[1.0]", "residual.scale"),
+        ("controller.stiffness=[1,2,3]", "controller.stiffness"),
+    ],
+)
+def test_out_of_range_values_fail_naming_the_key(make_cfg, override, key):
+    with pytest.raises(ConfigError) as info:
+        make_cfg(override)
+    assert info.value.key == key
+    assert key in str(info.value)
+
+
+def test_rfl_run_with_an_added_key_exits_2_naming_it_before_any_simulation(tmp_path):
+    run_dir = tmp_path / "run"
+    done = subprocess.run(
+        [sys.executable, "-m", "rfl.run", "+foo=1", f"hydra.run.dir={run_dir}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "error: config key 'foo'" in done.stderr
+    # Failed in validate: no run records, no simulation.
+    for name in ("provenance.json", "config.yaml", "metrics.csv", "checkpoint.pt"):
+        assert not (run_dir / name).exists(), name
+
+
+def _options() -> list[tuple[str, str]]:
+    """(group, option) of every file conf/<group>/<option>.yaml (schemas excluded)."""
+    return [
+        (group.name, path.stem)
+        for group in sorted(p for p in CONF_DIR.iterdir() if p.is_dir())
+        for path in sorted(group.glob("*.yaml"))
+        if not path.stem.endswith("_schema")
+    ]
+
+
+OPTIONS = _options()
+
+
+def _compose_option(group: str, option: str):
+    # The policy group is rfl.evaluate's (conf/evaluate.yaml); the others the root config's.
+    config_name = "evaluate" if group == "policy" else "config"
+    return compose_config([f"{group}={option}"], config_name=config_name)
+
+
+def test_the_groups_have_the_options_the_docs_name():
+    groups = {group for group, _ in OPTIONS}
+    assert groups >= {
+        "algo",
+        "controller",
+        "curriculum",
+        "experiment",
+        "fsm",
+        "observation",
+        "policy",
+        "residual",
+        "scale",
+        "uncertainty",
+        "variant",
+        "world",
+    }
+    assert ("experiment", "fig5_contact") in OPTIONS and ("variant", "hybrid_fixed") in OPTIONS
+
+
+@pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+def test_every_option_of_every_group_composes(group, option):
+    cfg = _compose_option(group, option)
+    if group in ("algo", "controller", "curriculum", "observation", "policy", "residual"):
+        assert cfg[group].name == option  # each option names itself
+    if group in ("scale", "uncertainty", "experiment"):
+        assert cfg[group].name == option
+
+
+def _instantiate(cfg) -> None:
+    """Build the objects a run builds from ``cfg``, short of the environment."""
+    from rfl.curriculum import AdaptiveCurriculum, FixedCurriculum, make_curriculum
+    from rfl.learn.models import RecurrentActorCritic, VisionActorCritic
+    from rfl.learn.observations import ObservationBuilder
+    from rfl.learn.rollout import make_model
+    from rfl.residual import MODES, make_residual
+    from rfl.sim.insertion import make_controller
+
+    residual = make_residual(cfg.residual.name, list(cfg.residual.scale))
+    assert isinstance(residual, MODES[cfg.residual.name])
+    assert residual.dim == len(cfg.residual.scale)
+    controller = make_controller(cfg)
+    assert (controller.adaptive_params is not None) == bool(cfg.controller.adaptive)
+    curriculum = make_curriculum(cfg.curriculum, cfg.uncertainty, 0)
+    u = cfg.uncertainty
+    if cfg.curriculum.name == "adaptive":
+        assert isinstance(curriculum, AdaptiveCurriculum)
+        assert curriculum.current() == pytest.approx((u.initial.pos, u.initial.ori))
+    else:
+        assert isinstance(curriculum, FixedCurriculum)
+        level = u[cfg.curriculum.level]
+        assert curriculum.current() == pytest.approx((level.pos, level.ori))
+    builder = ObservationBuilder(cfg, cfg.observation.name)
+    vision = cfg.observation.name == "vision"
+    assert ("pixels" in builder.specs) == vision
+    if residual.dim:  # residual=none has no policy
+        model = make_model(cfg, residual.dim)
+        assert isinstance(model, VisionActorCritic if vision else RecurrentActorCritic)
+
+
+BUILT_GROUPS = ("residual", "controller", "curriculum", "uncertainty", "observation", "world")
+BUILT = [(g, o) for g, o in OPTIONS if g in BUILT_GROUPS]
+
+
+@pytest.mark.parametrize(("group", "option"), BUILT, ids=[f"{g}={o}" for g, o in BUILT])
+def test_every_option_builds_its_objects(group, option):
+    _instantiate(_compose_option(group, option))
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["world=default"],
+        ["residual=none", "uncertainty=none"],
+        ["residual=effort", "controller=adaptive", "uncertainty=position"],
+        ["residual=pose_feedback", "observation=vision", "uncertainty=orientation"],
+    ],
+    ids=lambda overrides: " ".join(overrides),
+)
+def test_a_few_options_build_their_environment(overrides):
+    from rfl.residual import MODES
+
+    cfg = compose_config(overrides)
+    env = build_env(cfg)
+    mode = MODES[cfg.residual.name]
+    assert env.action_spec().shape == (mode.__new__(mode).dim,)
+    assert env.task.residual.name == cfg.residual.name
+    assert (env.task.controller.adaptive_params is not None) == bool(cfg.controller.adaptive)
+    assert env.task.uncertainty == pytest.approx(
+        (cfg.uncertainty.eval.pos, cfg.uncertainty.eval.ori)
+    )

@@ -103,7 +103,7 @@ def draw_curves(
                 ax.errorbar(x, y, yerr=yerr, fmt="o-", ms=3, capsize=2, color=color, label=variant)
         _style_curve_axes(ax, unc, split, first=i == 0)
     axes[0].legend(fontsize="small", loc="best")
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize="medium")
     return fig
 
 
@@ -219,7 +219,7 @@ def draw_curriculum(summary: pd.DataFrame, *, title: str = "") -> Figure:
         ax.set_ylabel(QUANTITY_LABELS[q])
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize="small", loc="best")
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize="medium")
     return fig
 
 
@@ -248,7 +248,7 @@ def protocol_figure(summary: pd.DataFrame) -> Figure:
             f"; final evaluation success {row['center']:.2f} "
             f"(mean of {int(row['n_seeds'])} seeds; paper, on the robot: 0.92)"
         )
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize="medium")
     return fig
 
 

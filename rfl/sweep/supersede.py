@@ -16,7 +16,8 @@ from pathlib import Path
 DONE = "DONE"
 PROVENANCE = "provenance.json"
 # Written for the current launch before the run starts: they stay.
-KEEP = frozenset({".hydra", "job.log", "overrides.yaml"})
+# (run.log is Hydra's job log, open by then.)
+KEEP = frozenset({".hydra", "job.log", "run.log", "overrides.yaml"})
 SUPERSEDED = ".superseded"
 
 

@@ -71,6 +71,7 @@ def test_table1_preset_renders_without_training(tmp_path):
     assert {"position", "orientation", "both"} <= set(table.columns)
     assert imread(out / "table1.png").std() > 0
     assert not (out / "metrics.csv").exists()
+    assert (out / "DONE").read_text().strip()  # a sweep of it counts as finished
 
 
 def _nonempty_png(path: Path) -> None:

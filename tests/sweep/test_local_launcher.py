@@ -1,0 +1,289 @@
+"""The local sweep launcher (``hydra/launcher=rfl_local``): failures, skips, reruns, progress.
+
+The slow test runs real sweeps of ``python -m rfl.run -m`` at a budget of a few seconds a
+job; the others unit-test the bookkeeping of :mod:`rfl.sweep.jobs` and :mod:`rfl.sweep.local`.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf
+
+from rfl.sweep.jobs import (
+    SUMMARY,
+    SweepJob,
+    SweepJobError,
+    SweepProgress,
+    failure_line,
+    format_duration,
+    sweep_failed,
+)
+from rfl.sweep.local import _reason, quote_override_value
+
+REPO = Path(__file__).resolve().parents[2]
+# A run of a few seconds: one training episode per env, one evaluation episode a point.
+TINY = [
+    "scale=smoke",
+    "scale.train_episodes=2",
+    "scale.eval_interval=2",
+    "scale.eval_episodes=1",
+    "scale.zero_shot_episodes=1",
+    "scale.final_eval_episodes=1",
+    "scale.n_train_envs=1",
+    "scale.n_eval_envs=1",
+    "scale.critic_warmup_episodes=0",
+    "scale.episodes_per_update=1",
+]
+# Every job of every launch below writes to <sweep>/fixed/seed<n>, whatever its overrides,
+# so that a launch with a changed value finds the earlier run in its directory.
+FIXED_SUBDIR = "hydra.sweep.subdir=fixed/seed${seed}"
+# Stands in for `python -m rfl.run` in a sweep job: SIGKILLs itself as job seed=3, else runs
+# rfl.run (hydra.launcher.module=<this module>, found through PYTHONPATH).
+KILLER = """\
+import os, runpy, signal, sys
+if "seed=3" in sys.argv[1:]:
+    os.kill(os.getpid(), signal.SIGKILL)
+runpy.run_module("rfl.run", run_name="__main__", alter_sys=True)
+"""
+
+
+def run_sweep(
+    sweep_dir: Path, *overrides: str, env: dict[str, str] | None = None
+) -> tuple[subprocess.CompletedProcess, float]:
+    """``python -m rfl.run -m <overrides> <TINY> hydra.sweep.dir=<sweep_dir>``; its wall time."""
+    start = time.monotonic()
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rfl.run",
+            "-m",
+            *TINY,
+            *overrides,
+            FIXED_SUBDIR,
+            f"hydra.sweep.dir={sweep_dir}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    return done, time.monotonic() - start
+
+
+def failed_labels(summary: str) -> set[str]:
+    """The labels (``seed=1``) of the jobs a sweep summary lists as FAILED."""
+    if "FAILED jobs" not in summary:
+        return set()
+    section = summary.split("FAILED jobs", 1)[1]
+    return set(re.findall(r"^  #\d+ (.+)$", section, flags=re.MULTILINE))
+
+
+def stamp(path: Path) -> tuple[str, int]:
+    return path.read_text(), path.stat().st_mtime_ns
+
+
+@pytest.mark.slow
+def test_a_sweep_survives_failed_jobs_skips_finished_ones_and_reruns_changed_ones(tmp_path):
+    from rfl.config import compose_config
+    from rfl.learn.provenance import config_hash
+
+    sweep = tmp_path / "sweep"
+    runs = sweep / "fixed"
+    (tmp_path / "rfl_test_killer.py").write_text(KILLER)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")])),
+    }
+
+    # 1. Seed 1 raises, seed 3 is SIGKILLed: both fail, seeds 0 and 2 finish.
+    first, _ = run_sweep(
+        sweep,
+        "seed=0,1,2,3",
+        "inject_faults.crash_seeds=[1]",
+        "hydra.launcher.module=rfl_test_killer",
+        env=env,
+    )
+    output = first.stdout + first.stderr
+    assert first.returncode != 0, output[-3000:]
+    assert "#1 seed=1: FAILED" in first.stderr, first.stderr[-3000:]
+    assert "crashes on purpose" in first.stderr
+    assert "#3 seed=3: FAILED: killed by SIGKILL" in first.stderr
+    # The progress line, with an ETA while jobs remain, and none after the last.
+    progress = [
+        line for line in first.stderr.splitlines() if re.match(r"\[sweep\] \d+/4 ended", line)
+    ]
+    assert len(progress) == 4, first.stderr[-3000:]
+    assert all("ETA" in line for line in progress[:-1]), progress
+    assert "ETA" not in progress[-1]
+    assert "(2 finished, 2 failed, 0 skipped)" in progress[-1]
+    # The summary, printed and written to the sweep dir.
+    summary = (sweep / SUMMARY).read_text()
+    assert failed_labels(summary) == {"seed=1", "seed=3"}, summary
+    assert "FAILED jobs (2)" in first.stderr
+    assert str(runs / "seed1") in summary and str(runs / "seed1" / "job.log") in summary
+    assert "killed by SIGKILL" in summary
+    for seed in (0, 2):
+        assert (runs / f"seed{seed}" / "DONE").is_file()
+        assert (runs / f"seed{seed}" / "metrics.csv").is_file()
+    for seed in (1, 3):
+        assert not (runs / f"seed{seed}" / "DONE").exists()
+    assert "crashes on purpose" in (runs / "seed1" / "job.log").read_text()
+    before = {s: stamp(runs / f"seed{s}" / "DONE") for s in (0, 2)}
+    logs = {s: stamp(runs / f"seed{s}" / "job.log") for s in (0, 2)}
+
+    # 2. The fault fixed, the same sweep again: only seed 1 runs, and finishes.
+    second, _ = run_sweep(sweep, "seed=0,1,2")
+    assert second.returncode == 0, (second.stdout + second.stderr)[-3000:]
+    for seed in (0, 2):
+        assert f"#{seed} seed={seed}: finished before (DONE); skipped" in second.stderr
+        assert stamp(runs / f"seed{seed}" / "DONE") == before[seed]
+        assert stamp(runs / f"seed{seed}" / "job.log") == logs[seed]  # not even started
+    assert (runs / "seed1" / "DONE").is_file()
+    assert "(1 finished, 0 failed, 2 skipped)" in second.stderr
+    assert "failed jobs: none" in (sweep / SUMMARY).read_text()
+
+    # 3. The same command once more: every job skipped, nothing written, exit 0, fast.
+    done1 = stamp(runs / "seed1" / "DONE")
+    third, seconds = run_sweep(sweep, "seed=0,1,2")
+    assert third.returncode == 0, (third.stdout + third.stderr)[-3000:]
+    assert third.stderr.count("finished before (DONE); skipped") == 3
+    assert "(0 finished, 0 failed, 3 skipped)" in third.stderr
+    assert stamp(runs / "seed1" / "DONE") == done1
+    assert all(stamp(runs / f"seed{s}" / "DONE") == before[s] for s in (0, 2))
+    assert seconds < 60  # no job ran: Hydra's start and the composition of 3 configs
+
+    # 4. A changed value in the same run dir: the job reruns; the old run is kept aside.
+    old_hash = before[0][0].strip()
+    assert old_hash == config_hash(compose_config(TINY))
+    fourth, _ = run_sweep(sweep, "seed=0", "algo.lr=0.001")
+    assert fourth.returncode == 0, (fourth.stdout + fourth.stderr)[-3000:]
+    assert "finished before (DONE); skipped" not in fourth.stderr
+    new_hash = (runs / "seed0" / "DONE").read_text().strip()
+    assert new_hash == config_hash(compose_config([*TINY, "algo.lr=0.001"])) != old_hash
+    old_run = runs / ".superseded" / f"seed0-{old_hash}"
+    assert (old_run / "DONE").read_text().strip() == old_hash
+    assert (old_run / "metrics.csv").is_file() and (old_run / "checkpoint.pt").is_file()
+    assert "the config changed: moved the old run" in (runs / "seed0" / "job.log").read_text()
+    assert stamp(runs / "seed2" / "DONE") == before[2]  # not part of this sweep
+
+
+# ---- unit tests of the bookkeeping ------------------------------------------------------
+
+
+def test_reason_names_the_signal_of_a_killed_job_and_its_log_line(tmp_path):
+    log = tmp_path / "job.log"
+    log.write_text("Traceback (most recent call last):\n  File x\nRuntimeError: boom\n")
+    assert _reason(-signal.SIGKILL, log) == f"killed by SIGKILL: RuntimeError: boom; log {log}"
+    assert _reason(-signal.SIGSEGV, log).startswith("killed by SIGSEGV: ")
+    assert _reason(1, log) == f"exit status 1: RuntimeError: boom; log {log}"
+    missing = tmp_path / "none.log"
+    assert _reason(-200, missing) == f"killed by signal 200; log {missing}"
+    assert _reason(137, missing) == f"exit status 137; log {missing}"
+
+
+def test_failure_line_picks_the_last_exception_or_error_line():
+    traceback = (
+        "[rfl.run] episode 0/8\n"
+        "Traceback (most recent call last):\n"
+        '  File "a.py", line 1, in <module>\n'
+        "ValueError: first\n"
+        "\nDuring handling of the above exception, another exception occurred:\n\n"
+        "rfl.errors.ConfigError: config key 'scale.train_episodes': must be >= 1, got 0\n"
+        "Set the environment variable HYDRA_FULL_ERROR=1 for a complete stack trace.\n"
+    )
+    assert failure_line(traceback).startswith("rfl.errors.ConfigError: config key")
+    assert failure_line("a\nerror: config key 'x': bad\n") == "error: config key 'x': bad"
+    assert failure_line("KeyboardInterrupt: \n") == "KeyboardInterrupt:"
+    hydra_tail = "last words\nSet the environment variable HYDRA_FULL_ERROR=1 for more.\n"
+    assert failure_line(hydra_tail) == "last words"
+    assert failure_line("  \n\n") == ""
+
+
+@pytest.mark.parametrize(
+    ("seconds", "text"),
+    [
+        (0, "0s"),
+        (-3, "0s"),
+        (59.4, "59s"),
+        (59.6, "1m00s"),
+        (75, "1m15s"),
+        (3599, "59m59s"),
+        (3600, "1h00m"),
+        (3725, "1h02m"),
+        (90061, "25h01m"),
+    ],
+)
+def test_format_duration(seconds, text):
+    assert format_duration(seconds) == text
+
+
+def _job(index: int) -> SweepJob:
+    return SweepJob(
+        index=index,
+        overrides=[f"seed={index}"],
+        run_dir=Path(f"/runs/seed{index}"),
+        config_hash="abc",
+        sweep_config=OmegaConf.create({}),
+        label=f"seed={index}",
+    )
+
+
+def test_progress_line_estimates_the_time_left_from_the_jobs_ended_so_far(tmp_path):
+    stream = io.StringIO()
+    progress = SweepProgress(total=5, parallel=2, stream=stream)
+    assert "ETA" not in progress.line()  # nothing has ended: nothing to estimate from
+    progress.skip(_job(0))
+    assert "ETA" not in progress.line()  # a skipped job says nothing about the time a job takes
+    progress.end(_job(1), ok=True, seconds=10.0)
+    # 3 jobs left, 2 at once: two more rounds of 10 s.
+    assert progress.line().startswith("[sweep] 2/5 ended (1 finished, 0 failed, 1 skipped)")
+    assert progress.line().endswith(", ETA 20s")
+    progress.end(_job(2), ok=False, seconds=50.0, reason="exit status 1: boom")
+    # 2 left, 2 at once, mean 30 s.
+    assert progress.line().endswith(", ETA 30s")
+    progress.end(_job(3), ok=True, seconds=30.0)
+    progress.end(_job(4), ok=True, seconds=30.0)
+    assert progress.line().startswith("[sweep] 5/5 ended (3 finished, 1 failed, 1 skipped)")
+    assert "ETA" not in progress.line()
+    printed = stream.getvalue()
+    assert "[sweep] #0 seed=0: finished before (DONE); skipped" in printed
+    assert "[sweep] #2 seed=2: FAILED: exit status 1: boom" in printed
+    assert printed.count(", ETA ") == 3  # printed after each end but the last
+
+    path = progress.write_summary(tmp_path / "sweep")
+    summary = path.read_text()
+    assert path == tmp_path / "sweep" / SUMMARY
+    assert summary.startswith("sweep: 5/5 ended (3 finished, 1 failed, 1 skipped)")
+    assert failed_labels(summary) == {"seed=2"}
+    assert "run dir: /runs/seed2" in summary and "reason:  exit status 1: boom" in summary
+    error = sweep_failed(progress)
+    assert isinstance(error, SweepJobError)
+    assert str(error) == "1 of 5 sweep jobs failed: #2 seed=2"
+
+
+def test_a_sweep_without_failures_says_so():
+    progress = SweepProgress(total=1, parallel=4, stream=io.StringIO())
+    progress.end(_job(0), ok=True, seconds=1.0)
+    assert progress.summary().endswith("failed jobs: none")
+    assert sweep_failed(progress) is None
+
+
+def test_run_dirs_with_commas_and_quotes_survive_the_override_parser():
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    path = "/tmp/a=1,b='2'/seed0"
+    override = OverridesParser.create().parse_override(
+        f"hydra.run.dir={quote_override_value(path)}"
+    )
+    assert override.value() == path
