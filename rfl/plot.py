@@ -6,8 +6,8 @@ FIGURE is one of:
   fig5    the same with error bars 0.25 std (the paper's Fig. 5), a panel per uncertainty
   iqm     the same curves as IQM over seeds with 95 % stratified bootstrap intervals
   fig6    curriculum history of the training envs (pos_std, ori_std), bands 0.25 std
-  fig7    the hardware protocol: tilt std of the curriculum and training success, 0.5 std,
-          with the final evaluation success
+  fig7    the hardware protocol: tilt std of the curriculum and the training success over
+          its windows, 0.5 std, with the final evaluation success
   table1  Table I, the curriculum parameters of conf/uncertainty/*.yaml (needs no RESULTS)
 
 RESULTS is a results.csv written by ``python -m rfl.collect`` (fig6 and fig7 then also read the
@@ -89,26 +89,29 @@ def _fig6_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:
 def _fig7_summary(
     args: argparse.Namespace, metrics: pd.DataFrame, curriculum: pd.DataFrame | None
 ) -> pd.DataFrame:
-    """Fig. 7: the tilt std of the curriculum and the training success rate (0.5 std bands),
-    plus the final evaluation success (the hardware protocol's 25 trials)."""
+    """Fig. 7: the tilt std of the curriculum and the training success rate over its windows
+    (0.5 std bands over seeds and training envs), plus the final evaluation success (the
+    hardware protocol's 25 trials)."""
     if curriculum is None:
         raise ResultsError(
             f"fig7 needs the curriculum table: '{args.results}' has no "
             "results_curriculum.csv beside it; pass the sweep directory instead"
         )
-    tilt = results.summarize_curriculum(curriculum, std_factor=0.5, quantities=["ori_std"])
-    train = results.summarize_curves(
-        metrics, split="train", std_factor=0.5, bin_episodes=args.bin_episodes
-    )
-    train = train.assign(quantity="train_success")
+    columns = ["uncertainty", "variant", "quantity", "episode", "n_seeds", "center"]
+    parts = []
+    if not curriculum.empty:  # runs shorter than one window (scale=smoke) have no history
+        history = results.summarize_curriculum(
+            curriculum, std_factor=0.5, quantities=["ori_std", "success_rate"]
+        )
+        history["quantity"] = history["quantity"].replace({"success_rate": "train_success"})
+        parts.append(history[[*columns, "lower", "upper"]])
     evals = metrics[metrics["split"] == "eval"]
     last = evals[evals["episode"] == evals.groupby("run_id")["episode"].transform("max")]
     final = last.groupby(["uncertainty", "variant"], as_index=False).agg(
         center=("success_rate", "mean"), n_seeds=("seed", "nunique")
     )
-    final = final.assign(quantity="final_eval_success", episode=last["episode"].max())
-    columns = ["uncertainty", "variant", "quantity", "episode", "n_seeds", "center"]
-    return pd.concat([tilt, train[[*columns, "lower", "upper"]], final[columns]], ignore_index=True)
+    parts.append(final.assign(quantity="final_eval_success", episode=last["episode"].max()))
+    return pd.concat(parts, ignore_index=True).reindex(columns=[*columns, "lower", "upper"])
 
 
 def _fig7_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:

@@ -11,7 +11,7 @@ curriculum:
   window: 15
   adapt: [ori]
 scale:
-  eval_interval: ${scale.train_episodes}   # no evaluation point before the end
+  eval_interval: 100000000   # more than any budget: no evaluation point while it trains
   zero_shot_episodes: 25
   final_eval_episodes: 25
 experiment:

@@ -230,12 +230,14 @@ def protocol_figure(summary: pd.DataFrame) -> Figure:
     fig, (ax_tilt, ax_success) = new_figure(2, sharey=False)
     for ax, quantity, label in (
         (ax_tilt, "ori_std", "orientation std (rad)"),
-        (ax_success, "train_success", "training success rate"),
+        (ax_success, "train_success", "training success rate (window)"),
     ):
         rows = summary[summary["quantity"] == quantity].sort_values("episode")
         x = rows["episode"].to_numpy()
         ax.plot(x, rows["center"], "o-", ms=3, color="C0")
         ax.fill_between(x, rows["lower"], rows["upper"], color="C0", alpha=0.25, lw=0)
+        if rows.empty:
+            ax.text(0.5, 0.5, "no curriculum window ended", ha="center", transform=ax.transAxes)
         ax.set_xlabel("training episodes")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -244,9 +246,10 @@ def protocol_figure(summary: pd.DataFrame) -> Figure:
     title = "hardware protocol in simulation, bands 0.5 std"
     if not final.empty:
         row = final.iloc[0]
+        seeds = int(row["n_seeds"])
         title += (
-            f"; final evaluation success {row['center']:.2f} "
-            f"(mean of {int(row['n_seeds'])} seeds; paper, on the robot: 0.92)"
+            f"\nfinal evaluation success {row['center']:.2f} "
+            f"({seeds} seed{'s' if seeds != 1 else ''}; the paper, on the robot: 0.92)"
         )
     fig.suptitle(title, fontsize="medium")
     return fig

@@ -42,6 +42,7 @@ METRICS_COLUMNS = [*METRIC_COLUMNS, "episodes", "faults"]
 """``metrics.csv``: the columns that :mod:`rfl.analysis.results` reads, then the number of
 episodes behind each success rate and how many of them ended in a physics fault."""
 CHECKPOINT = "checkpoint.pt"
+CHECKPOINT_EVERY = 500  # training episodes; also after every evaluation point
 DONE = DONE_FILE
 EVAL_ENV_OFFSET = 1000
 """Evaluation environments' ids start here (their seeds never collide with training's)."""
@@ -353,6 +354,7 @@ class Trainer:
                 c.wall_s = time.perf_counter() - start
                 if eval_due:
                     self._record_eval(evals, trained_on)
+                if eval_due or self._checkpoint_due(trained_on, c.train_episodes):
                     self.save()
             if not c.final_eval_done:  # the final policy, with as many episodes as zero-shot
                 jobs = self._eval_jobs(int(self.scale.final_eval_episodes), zero_policy=False)
@@ -366,6 +368,12 @@ class Trainer:
         finally:
             self.pool.close()
         return pd.DataFrame(self.rows, columns=METRICS_COLUMNS)
+
+    @staticmethod
+    def _checkpoint_due(before: int, after: int) -> bool:
+        """A checkpoint every CHECKPOINT_EVERY training episodes besides the evaluation
+        points, so a run without them (``experiment=fig7_protocol``) resumes too."""
+        return after // CHECKPOINT_EVERY > before // CHECKPOINT_EVERY
 
     def _learn(self, train: list[EpisodeData]) -> None:
         c = self.counters

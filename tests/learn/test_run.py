@@ -152,3 +152,11 @@ def test_two_worker_processes_give_the_same_metrics_as_one(tmp_path):
     train(_cfg("scale.workers=2"), tmp_path / "two", progress=False)
     # Identical, config hash included: the number of workers is not part of it.
     pd.testing.assert_frame_equal(_metrics(tmp_path / "one"), _metrics(tmp_path / "two"))
+
+
+def test_checkpoints_come_every_checkpoint_every_episodes_besides_evaluations():
+    from rfl.learn.trainer import CHECKPOINT_EVERY, Trainer
+
+    due = [Trainer._checkpoint_due(e, e + 4) for e in range(0, 3 * CHECKPOINT_EVERY, 4)]
+    assert sum(due) == 3  # one per CHECKPOINT_EVERY training episodes, 4 per round
+    assert not Trainer._checkpoint_due(4, 8)

@@ -51,7 +51,7 @@ def test_the_presets_set_what_the_paper_describes():
     assert fig7.curriculum.window == 15 and fig7.uncertainty.increment.ori == 0.0025
     assert fig7.uncertainty.initial.pos == 0.005 and fig7.uncertainty.initial.ori == 0.015
     assert fig7.uncertainty.eval.ori == 0.08 and fig7.scale.final_eval_episodes == 25
-    assert fig7.scale.eval_interval == fig7.scale.train_episodes  # train only
+    assert fig7.scale.eval_interval > fig7.scale.train_episodes  # train only
     assert fig7.experiment.sweeps.paper.seed == "range(0,2)"
     fixed = compose_config(["variant=hybrid_fixed"])
     assert fixed.residual.name == "hybrid" and fixed.curriculum.name == "fixed"
@@ -140,3 +140,35 @@ def test_fig5_contact_smoke_sweep_runs_to_a_figure(tmp_path):
     )
     assert again.returncode == 0, again.stderr[-3000:]
     assert again.stderr.count("skipped") >= 4
+
+
+@pytest.mark.slow
+def test_fig7_protocol_smoke_sweep_draws_the_protocol_figure(tmp_path):
+    """Train only, then the final evaluation; its figure (no curriculum window at smoke)."""
+    sweep = tmp_path / "fig7"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rfl.run",
+            "-m",
+            "experiment=fig7_protocol",
+            "scale=smoke",
+            "seed=range(0,1)",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    metrics = pd.read_csv(sweep / "results.csv")
+    evals = metrics[metrics["split"] == "eval"]
+    # The controller alone, then only the final policy: no evaluation point in between.
+    assert list(evals["episode"]) == [0, 8]
+    assert list(evals["episodes"]) == [25, 25]
+    assert (evals["ori_std"] == 0.08).all()
+    _nonempty_png(sweep / "figures" / "fig7.png")
+    drawn = pd.read_csv(sweep / "figures" / "fig7.csv")
+    assert "final_eval_success" in set(drawn["quantity"])
