@@ -13,6 +13,7 @@ job, and Hydra exits 1 if any failed.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -34,6 +35,7 @@ from rfl.sweep.jobs import (
     SweepJobError,
     SweepProgress,
     failure_line,
+    format_duration,
     plan_jobs,
     select_int,
     sweep_failed,
@@ -48,12 +50,14 @@ class RflLocalLauncherConf:
         n_jobs: jobs at once; null: one process per core (``cpu_count // scale.workers``).
         module: the Hydra app each job runs as ``python -m <module>``.
         poll_s: how often the launcher looks at its running jobs, in s.
+        heartbeat_s: between two lines naming the running jobs, in s (0: none).
     """
 
     _target_: str = "hydra_plugins.rfl_launchers.rfl_launchers.RflLocalLauncher"
     n_jobs: int | None = None
     module: str = "rfl.run"
     poll_s: float = 0.2
+    heartbeat_s: float = 300.0
 
 
 @dataclass
@@ -62,6 +66,17 @@ class _Running:
     process: subprocess.Popen
     log: Any
     start: float
+
+
+def _terminated(signum: int, frame: object) -> None:
+    """SIGTERM (``kill``, ``timeout``, a scheduler) stops the sweep like Ctrl-C does."""
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
+def _signal_group(process: subprocess.Popen, sig: signal.Signals) -> None:
+    """Send ``sig`` to the job's process group (the run and its episode workers)."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, sig)
 
 
 def quote_override_value(value: str) -> str:
@@ -88,10 +103,17 @@ def _reason(returncode: int, log_path: Path) -> str:
 class RflLocalLauncher(Launcher):
     """Runs a sweep's jobs as separate processes, ``n_jobs`` at once (see module doc)."""
 
-    def __init__(self, n_jobs: int | None = None, module: str = "rfl.run", poll_s: float = 0.2):
+    def __init__(
+        self,
+        n_jobs: int | None = None,
+        module: str = "rfl.run",
+        poll_s: float = 0.2,
+        heartbeat_s: float = 300.0,
+    ):
         if n_jobs is not None and n_jobs < 1:
             raise ValueError(f"hydra.launcher.n_jobs must be >= 1 or null, got {n_jobs}")
         self.n_jobs, self.module, self.poll_s = n_jobs, module, poll_s
+        self.heartbeat_s = heartbeat_s
         self.config: DictConfig | None = None
         self.hydra_context: HydraContext | None = None
 
@@ -144,11 +166,21 @@ class RflLocalLauncher(Launcher):
             else:
                 pending.append(job)
         running: list[_Running] = []
+        last_beat = time.monotonic()
+        previous = signal.signal(signal.SIGTERM, _terminated)
         try:
             while pending or running:
                 while pending and len(running) < parallel:
                     running.append(self._start(pending.pop(0)))
                 time.sleep(self.poll_s)
+                now = time.monotonic()
+                if self.heartbeat_s and now - last_beat >= self.heartbeat_s:
+                    last_beat = now
+                    names = ", ".join(
+                        f"#{r.job.index} {r.job.label} ({format_duration(now - r.start)})"
+                        for r in running
+                    )
+                    print(f"{progress.line()}; running: {names}", file=sys.stderr, flush=True)
                 for item in list(running):
                     code = item.process.poll()
                     if code is None:
@@ -165,6 +197,8 @@ class RflLocalLauncher(Launcher):
         except BaseException:
             self._stop(running)
             raise
+        finally:
+            signal.signal(signal.SIGTERM, previous)
         progress.write_summary(sweep_dir)
         error = sweep_failed(progress) or SweepJobError("no failure")
         return [
@@ -180,7 +214,11 @@ class RflLocalLauncher(Launcher):
         log.write(f"$ {' '.join(self.command(job))}\n")
         log.flush()
         process = subprocess.Popen(
-            self.command(job), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+            self.command(job),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,  # its own process group: stopping it stops its workers
         )
         return _Running(job, process, log, time.monotonic())
 
@@ -188,13 +226,14 @@ class RflLocalLauncher(Launcher):
     def _stop(running: list[_Running]) -> None:
         """Interrupted: stop the running jobs (they resume from their checkpoints)."""
         for item in running:
-            item.process.terminate()
+            _signal_group(item.process, signal.SIGTERM)
         deadline = time.monotonic() + 10.0
         for item in running:
             try:
                 item.process.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                item.process.kill()
+                _signal_group(item.process, signal.SIGKILL)
+                item.process.wait()
             item.log.close()
         if running:
             print(f"[sweep] interrupted: stopped {len(running)} running jobs", file=sys.stderr)

@@ -287,3 +287,60 @@ def test_run_dirs_with_commas_and_quotes_survive_the_override_parser():
         f"hydra.run.dir={quote_override_value(path)}"
     )
     assert override.value() == path
+
+
+SLEEPER = """\
+import os, subprocess, sys, time
+child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(300)"])
+with open(os.environ["RFL_TEST_PIDS"], "a") as f:
+    f.write(f"{os.getpid()} {child.pid}\\n")
+time.sleep(300)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return not (stat.exists() and stat.read_text().split()[2] == "Z")  # a zombie is gone
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_sweep_and_every_process_of_its_running_jobs(tmp_path):
+    (tmp_path / "rfl_test_sleeper.py").write_text(SLEEPER)
+    pids = tmp_path / "pids.txt"
+    env = {
+        **os.environ,
+        "RFL_TEST_PIDS": str(pids),
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")])),
+    }
+    sweep = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rfl.run",
+            "-m",
+            "seed=0,1",
+            "hydra.launcher.module=rfl_test_sleeper",
+            "hydra.launcher.n_jobs=2",
+            f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not pids.exists() or len(pids.read_text().split()) < 4):
+        time.sleep(0.2)
+    started = [int(p) for p in pids.read_text().split()]
+    assert len(started) == 4 and all(_alive(p) for p in started)
+    sweep.send_signal(signal.SIGTERM)
+    _, err = sweep.communicate(timeout=30)
+    assert sweep.returncode != 0
+    assert "interrupted: stopped 2 running jobs" in err
+    time.sleep(0.5)
+    assert not [p for p in started if _alive(p)], "a job or its child outlived the sweep"
