@@ -152,11 +152,16 @@ class SweepProgress:
     """Counts the sweep's jobs and prints a progress line with an ETA when one ends.
 
     The ETA is the mean wall time of the jobs that ran here, times the jobs still to end,
-    over the number that run at once.
+    over the number that run at once. With ``from_rate`` (a scheduler's queue, where a job's
+    time from submission includes its wait) it is the time so far per job ended, times the
+    jobs still to end.
     """
 
-    def __init__(self, total: int, parallel: int, stream: TextIO) -> None:
+    def __init__(
+        self, total: int, parallel: int, stream: TextIO, *, from_rate: bool = False
+    ) -> None:
         self.total, self.parallel, self.stream = total, max(1, parallel), stream
+        self.from_rate = from_rate
         self.start = time.monotonic()
         self.finished = self.failed = self.skipped = 0
         self.durations: list[float] = []
@@ -191,8 +196,11 @@ class SweepProgress:
             f"{self.failed} failed, {self.skipped} skipped), elapsed {format_duration(elapsed)}"
         )
         if remaining and self.durations:
-            mean = sum(self.durations) / len(self.durations)
-            eta = mean * -(-remaining // self.parallel)
+            if self.from_rate:
+                eta = elapsed / len(self.durations) * remaining
+            else:
+                mean = sum(self.durations) / len(self.durations)
+                eta = mean * -(-remaining // self.parallel)
             text += f", ETA {format_duration(eta)}"
         return text
 

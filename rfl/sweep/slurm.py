@@ -83,7 +83,7 @@ class FailingJobsMixin:
         jobs = plan_jobs(context, config, [list(o) for o in job_overrides], initial_job_idx)
         sweep_dir = Path(str(config.hydra.sweep.dir))
         parallel = int(self.params.get("array_parallelism", len(jobs)) or len(jobs))  # type: ignore[attr-defined]
-        progress = SweepProgress(len(jobs), min(parallel, len(jobs)), sys.stderr)
+        progress = SweepProgress(len(jobs), min(parallel, len(jobs)), sys.stderr, from_rate=True)
         status: dict[int, JobStatus] = {}
         todo = []
         for job in jobs:

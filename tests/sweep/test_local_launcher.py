@@ -344,3 +344,14 @@ def test_sigterm_stops_the_sweep_and_every_process_of_its_running_jobs(tmp_path)
     assert "interrupted: stopped 2 running jobs" in err
     time.sleep(0.5)
     assert not [p for p in started if _alive(p)], "a job or its child outlived the sweep"
+
+
+def test_progress_from_rate_counts_time_so_far_per_job_ended(monkeypatch):
+    """Slurm: a job's time from submission includes its queue wait, so the ETA is the
+    elapsed time per ended job times the jobs left."""
+    clock = iter([100.0, 160.0, 160.0])
+    monkeypatch.setattr("rfl.sweep.jobs.time.monotonic", lambda: next(clock))
+    progress = SweepProgress(total=4, parallel=4, stream=io.StringIO(), from_rate=True)
+    progress.durations = [60.0]  # one job ended after 60 s: 3 left at 60 s each
+    progress.finished = 1
+    assert progress.line().endswith(", ETA 3m00s")
