@@ -28,7 +28,12 @@ CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 @dataclass
 class StdPair:
-    """Standard deviations of the hole pose: position in m (horizontal), tilt in rad."""
+    """Standard deviations of the hole pose.
+
+    Attributes:
+        pos: of the horizontal position offset (x and y each), in m.
+        ori: of the tilt (rotation vector x and y each), in rad.
+    """
 
     pos: float = 0.0
     ori: float = 0.0
@@ -36,7 +41,14 @@ class StdPair:
 
 @dataclass
 class UncertaintyConfig:
-    """One column of the paper's Table I: curriculum start, evaluation level, increment."""
+    """One column of the paper's Table I: curriculum start, evaluation level, increment.
+
+    Attributes:
+        name: the option (none, position, orientation, both, hardware).
+        initial: the curriculum's starting stds.
+        eval: the fixed difficulty of the evaluation environments.
+        increment: the curriculum's step.
+    """
 
     name: str = "none"
     initial: StdPair = field(default_factory=StdPair)
@@ -69,6 +81,18 @@ class ControllerConfig:
     """The ``controller`` group: Cartesian impedance gains (see rfl/control/impedance.py).
 
     Stiffness and damping vectors are (x, y, z, rx, ry, rz): N/m, Nm/rad, N s/m, Nm s/rad.
+
+    Attributes:
+        name: impedance or adaptive.
+        stiffness: Cartesian stiffness (x, y, z in N/m; rx, ry, rz in Nm/rad).
+        damping_ratio: damping as a fraction of critical, per axis.
+        apparent_mass: per axis mass (kg) and inertia (kg m^2) the damping is computed for.
+        min_damping: lower bound of the damping (N s/m, Nm s/rad).
+        filter_time_constant_s: first-order filter of the set-point, in s.
+        null_stiffness: joint-space posture stiffness in the null space, in Nm/rad.
+        pinv_damping: damping of the Jacobian pseudo-inverse (dimensionless).
+        adaptive: adapt feed-forward wrench and stiffness (Johannsmeier et al.).
+        adaptation: the adaptation law's rates and bounds (rfl/control/adaptive.py).
     """
 
     name: str = "impedance"
@@ -166,12 +190,19 @@ class ScaleConfig:
 
 @dataclass
 class FaultInjectionConfig:
-    """Testing hook: training episodes (global indices) in which to inject a fault at the
-    third policy step: a NaN action, or a physics divergence (joint velocities of 1e10)."""
+    """Testing hooks.
+
+    Attributes:
+        nan_action_episodes: training episodes (global indices) whose third policy step
+            gets a NaN action.
+        divergence_episodes: training episodes whose physics diverges at the third policy
+            step (joint velocities of 1e10).
+        crash_seeds: seeds whose run raises RuntimeError before any simulation (tests of
+            sweep failures).
+    """
 
     nan_action_episodes: list[int] = field(default_factory=list)
     divergence_episodes: list[int] = field(default_factory=list)
-    # Seeds whose run raises RuntimeError before any simulation (tests of sweep failures).
     crash_seeds: list[int] = field(default_factory=list)
 
 
@@ -504,6 +535,45 @@ def _validate_learning(cfg: DictConfig) -> None:
     PPOConfig(**values)  # raises ConfigError("algo.<key>", ...)
 
 
+def _attribute_docs(schema: type) -> dict[str, str]:
+    """``name: text`` of the ``Attributes:`` section of a dataclass's docstring."""
+    import inspect
+    import re
+
+    doc = inspect.getdoc(schema) or ""
+    if "Attributes:" not in doc:
+        return {}
+    notes: dict[str, str] = {}
+    current = None
+    for line in doc.split("Attributes:", 1)[1].splitlines():
+        match = re.match(r"^    (\w+): (.*)$", line)
+        if match:
+            current = match.group(1)
+            notes[current] = match.group(2).strip()
+        elif current and line.startswith("        "):
+            notes[current] += " " + line.strip()
+        elif line.strip():
+            current = None
+    return notes
+
+
+def _schema_attribute_notes(cfg: DictConfig, prefix: str = "") -> dict[str, str]:
+    """Notes for every key of a structured config, from its schemas' docstrings."""
+    import dataclasses
+
+    notes: dict[str, str] = {}
+    schema = OmegaConf.get_type(cfg)
+    if schema is None or not dataclasses.is_dataclass(schema):
+        return notes
+    for name, text in _attribute_docs(schema).items():
+        notes[f"{prefix}{name}"] = text
+    for key in cfg:
+        node = cfg._get_node(key)
+        if isinstance(node, DictConfig) and not node._is_none():
+            notes.update(_schema_attribute_notes(node, f"{prefix}{key}."))
+    return notes
+
+
 def reference_markdown() -> str:
     """A Markdown reference of every config key: group, key, default, and its comment.
 
@@ -524,7 +594,10 @@ def reference_markdown() -> str:
     comments: dict[str, str] = {}
     for path in sorted(CONF_DIR.rglob("*.yaml")):
         group = path.parent.name if path.parent != CONF_DIR else ""
-        for line in path.read_text().splitlines():
+        text = path.read_text()
+        if text.startswith("# @package _global_"):
+            continue  # presets and variants: their keys are not relative to their group
+        for line in text.splitlines():
             match = re.match(r"^\s*([A-Za-z_][\w]*):\s*[^#]*#\s*(.+)$", line)
             if match:
                 key = f"{group}.{match.group(1)}" if group else match.group(1)
@@ -538,25 +611,42 @@ def reference_markdown() -> str:
     assert isinstance(container, dict)
 
     def walk(prefix: str, node: Any) -> list[tuple[str, Any]]:
-        if isinstance(node, dict):
+        if isinstance(node, dict) and node:
             out = []
             for key, value in node.items():
                 out += walk(f"{prefix}.{key}" if prefix else key, value)
             return out
         return [(prefix, node)]
 
+    attribute_notes = _schema_attribute_notes(cfg)
     lines += ["| key | default | notes |", "|---|---|---|"]
     for key, value in walk("", container):
         if key.startswith("hydra"):
             continue
-        group = key.split(".")[0]
-        note = comments.get(key, "")
-        if "." not in key:
-            note = note or ""
+        note = comments.get(key) or attribute_notes.get(key, "")
         lines.append(f"| `{key}` | `{value}` | {note} |")
     lines += ["", "## Groups and options", ""]
     for group, names in options.items():
         lines.append(f"- `{group}`: {', '.join(f'`{n}`' for n in names)}")
+    lines += [
+        "",
+        "## `hydra/launcher=rfl_local` (the default of `rfl.run -m`)",
+        "",
+        "| key | default | notes |",
+        "|---|---|---|",
+    ]
+    from rfl.sweep.local import RflLocalLauncherConf
+
+    launcher_notes = _attribute_docs(RflLocalLauncherConf)
+    for name, value in vars(RflLocalLauncherConf()).items():
+        if not name.startswith("_"):
+            note = launcher_notes.get(name, "")
+            lines.append(f"| `hydra.launcher.{name}` | `{value}` | {note} |")
+    lines += [
+        "",
+        "The Slurm launcher's keys (`hydra/launcher=rfl_submitit_slurm`) are in",
+        "[cluster.md](cluster.md).",
+    ]
     return "\n".join(lines) + "\n"
 
 
