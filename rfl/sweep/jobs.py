@@ -227,6 +227,35 @@ class SweepProgress:
         return path
 
 
+def skip_finished(
+    jobs: list[SweepJob], progress: SweepProgress
+) -> tuple[dict[int, JobStatus], list[SweepJob]]:
+    """Mark the finished jobs skipped; returns their statuses and the jobs still to run."""
+    status: dict[int, JobStatus] = {}
+    todo = []
+    for job in jobs:
+        if job.is_finished():
+            progress.skip(job)
+            status[job.index] = JobStatus.COMPLETED
+        else:
+            todo.append(job)
+    return status, todo
+
+
+def job_returns(
+    jobs: list[SweepJob], status: dict[int, JobStatus], progress: SweepProgress
+) -> list[JobReturn]:
+    """Hydra's results of the sweep, in job order; a failed job's value is the sweep's
+    error, which Hydra's sweeper raises (and so exits 1) once all jobs have ended."""
+    error = sweep_failed(progress) or SweepJobError("no failure")
+    return [
+        job.job_return(
+            status[job.index], None if status[job.index] is JobStatus.COMPLETED else error
+        )
+        for job in jobs
+    ]
+
+
 def sweep_failed(progress: SweepProgress) -> SweepJobError | None:
     """The error a sweep with failed jobs ends with (Hydra then exits 1), or None."""
     if not progress.failures:

@@ -32,13 +32,13 @@ from omegaconf import DictConfig
 from rfl.sweep.jobs import (
     JOB_LOG,
     SweepJob,
-    SweepJobError,
     SweepProgress,
     failure_line,
     format_duration,
+    job_returns,
     plan_jobs,
     select_int,
-    sweep_failed,
+    skip_finished,
 )
 
 
@@ -157,14 +157,7 @@ class RflLocalLauncher(Launcher):
             flush=True,
         )
         progress = SweepProgress(len(jobs), parallel, sys.stderr)
-        status: dict[int, JobStatus] = {}
-        pending = []
-        for job in jobs:
-            if job.is_finished():
-                progress.skip(job)
-                status[job.index] = JobStatus.COMPLETED
-            else:
-                pending.append(job)
+        status, pending = skip_finished(jobs, progress)
         running: list[_Running] = []
         last_beat = time.monotonic()
         previous = signal.signal(signal.SIGTERM, _terminated)
@@ -200,13 +193,7 @@ class RflLocalLauncher(Launcher):
         finally:
             signal.signal(signal.SIGTERM, previous)
         progress.write_summary(sweep_dir)
-        error = sweep_failed(progress) or SweepJobError("no failure")
-        return [
-            job.job_return(
-                status[job.index], None if status[job.index] is JobStatus.COMPLETED else error
-            )
-            for job in jobs
-        ]
+        return job_returns(jobs, status, progress)
 
     def _start(self, job: SweepJob) -> _Running:
         job.run_dir.mkdir(parents=True, exist_ok=True)

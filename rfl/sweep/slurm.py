@@ -32,7 +32,7 @@ from hydra_plugins.hydra_submitit_launcher.submitit_launcher import (
     SlurmLauncher,
 )
 
-from rfl.sweep.jobs import SweepJobError, SweepProgress, failure_line, plan_jobs, sweep_failed
+from rfl.sweep.jobs import SweepProgress, failure_line, job_returns, plan_jobs, skip_finished
 
 
 @dataclass
@@ -84,14 +84,7 @@ class FailingJobsMixin:
         sweep_dir = Path(str(config.hydra.sweep.dir))
         parallel = int(self.params.get("array_parallelism", len(jobs)) or len(jobs))  # type: ignore[attr-defined]
         progress = SweepProgress(len(jobs), min(parallel, len(jobs)), sys.stderr, from_rate=True)
-        status: dict[int, JobStatus] = {}
-        todo = []
-        for job in jobs:
-            if job.is_finished():
-                progress.skip(job)
-                status[job.index] = JobStatus.COMPLETED
-            else:
-                todo.append(job)
+        status, todo = skip_finished(jobs, progress)
         if todo:
             executor = self._executor()
             args = [
@@ -135,13 +128,7 @@ class FailingJobsMixin:
                 if waiting:
                     time.sleep(self.poll_s)
         progress.write_summary(sweep_dir)
-        error = sweep_failed(progress) or SweepJobError("no failure")
-        return [
-            job.job_return(
-                status[job.index], None if status[job.index] is JobStatus.COMPLETED else error
-            )
-            for job in jobs
-        ]
+        return job_returns(jobs, status, progress)
 
     def _executor(self) -> Any:
         """The submitit executor with this launcher's parameters (as the stock launcher)."""
