@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="the results table to write (default SWEEP_DIR/results.csv); "
         "<stem>_curriculum.csv and <stem>_provenance.json go beside it",
     )
+    parser.add_argument(
+        "--finished-only",
+        action="store_true",
+        help="leave out runs without their DONE marker (a sweep still running or stopped); "
+        "they are listed in the provenance",
+    )
     add_allow_arguments(parser)
     return parser
 
@@ -57,13 +63,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; return the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        result = collect(args.sweep_dir, out=args.out, allow=allowed_kinds(args))
+        result = collect(
+            args.sweep_dir,
+            out=args.out,
+            allow=allowed_kinds(args),
+            finished_only=args.finished_only,
+        )
     except ResultsError as exc:
         if exc.summary:
             print(exc.summary)
         print(f"error: {exc}", file=sys.stderr)
         return 1 if exc.issues else 2
     print(describe(result.metrics))
+    left_out = result.provenance.get("left_out_unfinished", [])
+    if left_out:
+        print(f"left out {len(left_out)} unfinished runs: {', '.join(left_out)}")
     if result.issues:
         print(f"problems accepted: {len(result.issues)}")
         for issue in result.issues:

@@ -505,6 +505,7 @@ def collect(
     allow: Iterable[str] = (),
     *,
     write: bool = True,
+    finished_only: bool = False,
 ) -> Collected:
     """Load, check and write the results of a sweep as one table.
 
@@ -515,6 +516,9 @@ def collect(
         allow: problem kinds to accept (keys of :data:`ALLOW_FLAGS`, or their flags such as
             ``"--allow-mixed-commits"``); accepted problems are recorded in the provenance.
         write: ``False`` collects in memory only.
+        finished_only: leave out the runs without their ``DONE`` marker (a sweep still
+            running or interrupted), before the checks; they are listed in the provenance
+            as ``left_out_unfinished``.
 
     Returns:
         The tables, the provenance summary, the issues and the files written.
@@ -525,13 +529,23 @@ def collect(
     root = Path(sweep_dir)
     allowed = _normalize_allow(allow)
     metrics = load_metrics(root)
-    provenance = load_provenance(root)
+    left_out: list[str] = []
+    if finished_only:
+        left_out = sorted(set(metrics.loc[~metrics["finished"], "run_dir"]))
+        metrics = metrics[metrics["finished"]].reset_index(drop=True)
+        if metrics.empty:
+            raise ResultsError(f"no finished run (with its {DONE_FILE}) under '{root}'")
+    provenance = {k: v for k, v in load_provenance(root).items() if k not in left_out}
     issues = check_results(metrics, provenance)
     refused = [i for i in issues if i.kind not in allowed]
     if refused:
         raise ResultsError(f"refusing to collect '{root}'", refused, describe(metrics))
     curriculum = load_curriculum(root)
+    if left_out:
+        curriculum = curriculum[~curriculum["run_dir"].isin(left_out)].reset_index(drop=True)
     summary = provenance_summary(root, metrics, provenance, issues)
+    if finished_only:
+        summary["left_out_unfinished"] = left_out
     result = Collected(metrics, curriculum, summary, issues)
     if write:
         out_path = Path(out) if out is not None else root / "results.csv"

@@ -320,6 +320,18 @@ def test_refuses_unfinished_runs_naming_them(sweep: Path):
     assert not got.metrics.loc[got.metrics["run_dir"] == "both/effort/seed_0", "finished"].any()
 
 
+def test_finished_only_leaves_unfinished_runs_out_and_records_them(sweep: Path):
+    (sweep / "both" / "effort" / "seed_0" / "DONE").unlink()
+    got = collect(sweep, finished_only=True, allow=["missing_seeds"], write=False)
+    assert "both/effort/seed_0" not in set(got.metrics["run_dir"])
+    assert "both/effort/seed_0" not in set(got.curriculum["run_dir"])
+    assert got.metrics["finished"].all()
+    assert got.provenance["left_out_unfinished"] == ["both/effort/seed_0"]
+    assert "both/effort/seed_0" not in got.provenance["runs"]
+    # Seed 0 of that group is now missing: still a problem of its own kind.
+    assert [i.kind for i in refusal(sweep, finished_only=True).issues] == ["missing_seeds"]
+
+
 def test_refuses_missing_provenance(sweep: Path):
     (sweep / "both" / "effort" / "seed_0" / "provenance.json").unlink()
     err = refusal(sweep)
