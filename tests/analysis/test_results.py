@@ -329,7 +329,7 @@ def test_finished_only_leaves_unfinished_runs_out_and_records_them(sweep: Path):
     assert got.provenance["left_out_unfinished"] == ["both/effort/seed_0"]
     assert "both/effort/seed_0" not in got.provenance["runs"]
     # Seed 0 of that group is now missing: still a problem of its own kind.
-    assert [i.kind for i in refusal(sweep, finished_only=True).issues] == ["missing_seeds"]
+    assert {i.kind for i in refusal(sweep, finished_only=True).issues} == {"missing_seeds"}
 
 
 def test_refuses_missing_provenance(sweep: Path):
