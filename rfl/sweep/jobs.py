@@ -222,8 +222,10 @@ class SweepProgress:
         text = self.summary()
         print(text, file=self.stream, flush=True)
         sweep_dir.mkdir(parents=True, exist_ok=True)
+        from rfl.learn.provenance import atomic_write_text
+
         path = sweep_dir / SUMMARY
-        path.write_text(text + "\n")
+        atomic_write_text(path, text + "\n")
         return path
 
 
