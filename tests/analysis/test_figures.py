@@ -172,7 +172,7 @@ def test_plot_table1_as_a_subprocess(tmp_path):
     assert "0.016" in (tmp_path / "table1.csv").read_text()
 
 
-@pytest.mark.parametrize("figure", ["fig3", "fig5", "iqm", "fig6"])
+@pytest.mark.parametrize("figure", ["fig3", "fig5", "iqm", "fig6", "fig7"])
 def test_plot_from_a_sweep_dir(sweep, tmp_path, figure, capsys):
     argv = [figure, str(sweep), "--out", str(tmp_path), "--n-bootstrap", "100"]
     assert plot_main(argv) == 0
@@ -227,5 +227,15 @@ def test_plot_help_lists_the_figures(capsys):
     with pytest.raises(SystemExit):
         plot_main(["--help"])
     out = capsys.readouterr().out
-    for figure in ("fig3", "fig5", "fig6", "table1", "iqm"):
+    for figure in ("fig3", "fig5", "fig6", "fig7", "table1", "iqm"):
         assert figure in out
+
+
+def test_fig7_holds_tilt_history_training_success_and_the_final_evaluation(sweep, tmp_path):
+    assert plot_main(["fig7", str(sweep), "--out", str(tmp_path)]) == 0
+    table = pd.read_csv(tmp_path / "fig7.csv")
+    assert {"ori_std", "train_success", "final_eval_success"} <= set(table["quantity"])
+    final = table[table["quantity"] == "final_eval_success"]
+    assert final["center"].between(0, 1).all() and (final["n_seeds"] >= 1).all()
+    tilt = table[table["quantity"] == "ori_std"]
+    assert (tilt["lower"] <= tilt["center"]).all() and (tilt["center"] <= tilt["upper"]).all()
