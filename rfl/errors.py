@@ -12,8 +12,10 @@ class ConfigError(RflError, ValueError):
 
     Attributes:
         key: the dotted config key at fault, e.g. ``"uncertainty.eval.pos"``.
+        reason: what is wrong with it.
     """
 
     def __init__(self, key: str, message: str) -> None:
         self.key = key
+        self.reason = message
         super().__init__(f"config key '{key}': {message}")

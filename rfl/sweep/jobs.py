@@ -74,7 +74,10 @@ class SweepJob:
 def plan_jobs(
     hydra_context: object, config: DictConfig, job_overrides: list[list[str]], first_index: int
 ) -> list[SweepJob]:
-    """Compose every job's config and resolve its run directory and config hash.
+    """Compose and validate every job's config; resolve its run directory and config hash.
+
+    A bad value in any job (``rfl.config.validate``) raises :class:`rfl.errors.ConfigError`
+    naming the key and the job, before any job is launched or submitted.
 
     Args:
         hydra_context: the launcher's Hydra context (its ``config_loader`` composes jobs).
@@ -97,6 +100,7 @@ def plan_jobs(
         task_cfg = sweep_config.copy()
         with open_dict(task_cfg):
             task_cfg.pop("hydra")
+        _validate_job(task_cfg, overrides)
         jobs.append(
             SweepJob(
                 index=first_index + offset,
@@ -109,6 +113,18 @@ def plan_jobs(
     HydraConfig.instance().set_config(config)
     _label_jobs(jobs)
     return jobs
+
+
+def _validate_job(task_cfg: DictConfig, overrides: list[str]) -> None:
+    """``rfl.config.validate`` for one job; the error names the key and the job."""
+    from rfl.config import validate
+    from rfl.errors import ConfigError
+
+    try:
+        validate(task_cfg)
+    except ConfigError as error:
+        job = " ".join(filter_overrides(overrides))
+        raise ConfigError(error.key, f"{error.reason} (sweep job: {job})") from None
 
 
 def _label_jobs(jobs: list[SweepJob]) -> None:

@@ -355,3 +355,26 @@ def test_progress_from_rate_counts_time_so_far_per_job_ended(monkeypatch):
     progress.durations = [60.0]  # one job ended after 60 s: 3 left at 60 s each
     progress.finished = 1
     assert progress.line().endswith(", ETA 3m00s")
+
+
+def test_a_bad_value_fails_the_sweep_before_any_job_runs(tmp_path):
+    sweep = tmp_path / "sweep"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rfl.run",
+            "-m",
+            "seed=0,1",
+            "scale.train_episodes=0",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode != 0
+    assert "config key 'scale.train_episodes': must be >= 1" in done.stderr
+    assert "sweep job: seed=0" in done.stderr
+    assert not list(sweep.rglob("job.log"))  # no job was started
