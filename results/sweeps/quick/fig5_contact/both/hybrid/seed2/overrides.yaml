@@ -1,0 +1,4 @@
+- residual=hybrid
+- uncertainty=both
+- scale=quick
+- seed=2
