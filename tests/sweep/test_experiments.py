@@ -59,19 +59,24 @@ def test_the_presets_set_what_the_paper_describes():
 
 def test_table1_preset_renders_without_training(tmp_path):
     out = tmp_path / "table1"
-    done = subprocess.run(
-        [sys.executable, "-m", "rfl.run", "experiment=table1", f"hydra.run.dir={out}"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = _python("rfl.run", "experiment=table1", f"hydra.run.dir={out}", timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     table = pd.read_csv(out / "table1.csv")
     assert {"position", "orientation", "both"} <= set(table.columns)
     assert imread(out / "table1.png").std() > 0
     assert not (out / "metrics.csv").exists()
     assert (out / "DONE").read_text().strip()  # a sweep of it counts as finished
+
+
+def _python(*args: object, timeout: float) -> subprocess.CompletedProcess:
+    """``python -m <args>`` in the repository, output captured."""
+    return subprocess.run(
+        [sys.executable, "-m", *map(str, args)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def _nonempty_png(path: Path) -> None:
@@ -84,21 +89,14 @@ def _nonempty_png(path: Path) -> None:
 def test_fig5_contact_smoke_sweep_runs_to_a_figure(tmp_path):
     """The CI pipeline: python -m rfl.run -m experiment=fig5_contact scale=smoke."""
     sweep = tmp_path / "fig5"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rfl.run",
-            "-m",
-            "experiment=fig5_contact",
-            "scale=smoke",
-            f"hydra.sweep.dir={sweep}",
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    command = [
+        "rfl.run",
+        "-m",
+        "experiment=fig5_contact",
+        "scale=smoke",
+        f"hydra.sweep.dir={sweep}",
+    ]
+    done = _python(*command, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     results = pd.read_csv(sweep / "results.csv")
     assert results["seed"].nunique() >= 2
@@ -113,31 +111,11 @@ def test_fig5_contact_smoke_sweep_runs_to_a_figure(tmp_path):
     # rfl.plot from the collected table (smoke runs are too short for a curriculum window).
     out = tmp_path / "plots"
     for figure in ("fig5", "fig3", "iqm"):
-        plotted = subprocess.run(
-            [sys.executable, "-m", "rfl.plot", figure, str(sweep / "results.csv"), "--out", out],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        plotted = _python("rfl.plot", figure, sweep / "results.csv", "--out", out, timeout=120)
         assert plotted.returncode == 0, plotted.stderr[-2000:]
         _nonempty_png(out / f"{figure}.png")
     # A relaunch skips all four runs and redraws.
-    again = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rfl.run",
-            "-m",
-            "experiment=fig5_contact",
-            "scale=smoke",
-            f"hydra.sweep.dir={sweep}",
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    again = _python(*command, timeout=300)
     assert again.returncode == 0, again.stderr[-3000:]
     assert again.stderr.count("skipped") >= 4
 
@@ -146,20 +124,13 @@ def test_fig5_contact_smoke_sweep_runs_to_a_figure(tmp_path):
 def test_fig7_protocol_smoke_sweep_draws_the_protocol_figure(tmp_path):
     """Train only, then the final evaluation; its figure (no curriculum window at smoke)."""
     sweep = tmp_path / "fig7"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rfl.run",
-            "-m",
-            "experiment=fig7_protocol",
-            "scale=smoke",
-            "seed=range(0,1)",
-            f"hydra.sweep.dir={sweep}",
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
+    done = _python(
+        "rfl.run",
+        "-m",
+        "experiment=fig7_protocol",
+        "scale=smoke",
+        "seed=range(0,1)",
+        f"hydra.sweep.dir={sweep}",
         timeout=600,
     )
     assert done.returncode == 0, done.stderr[-3000:]
