@@ -38,6 +38,14 @@ def test_every_uncertainty_option_composes_with_table_I_values(make_cfg, name):
         ("world.physics_timestep_s=0", "world.physics_timestep_s"),
         ("world.control_timestep_s=0.0255", "world.control_timestep_s"),
         ("world.bore_sectors=10", "world.bore_sectors"),
+        ("scale.train_episodes=0", "scale.train_episodes"),
+        ("scale.n_eval_envs=0", "scale.n_eval_envs"),
+        ("scale.workers=-1", "scale.workers"),
+        ("uncertainty.eval.pos=-1", "uncertainty.eval.pos"),
+        ("uncertainty.increment.ori=nan", "uncertainty.increment.ori"),
+        ("residual.buffer_steps=-1", "residual.buffer_steps"),
+        ("residual.scale=[1.0]", "residual.scale"),
+        ("controller.stiffness=[1,2,3]", "controller.stiffness"),
     ],
 )
 def test_bad_values_fail_naming_the_key(make_cfg, override, key):
@@ -100,26 +108,6 @@ def test_a_key_added_with_plus_fails_naming_it(make_cfg, override, key):
 def test_a_typo_fails_at_composition_naming_the_key(make_cfg, override, key):
     with pytest.raises(ConfigCompositionException) as info:
         make_cfg(override)
-    assert key in str(info.value)
-
-
-@pytest.mark.parametrize(
-    ("override", "key"),
-    [
-        ("scale.train_episodes=0", "scale.train_episodes"),
-        ("scale.n_eval_envs=0", "scale.n_eval_envs"),
-        ("scale.workers=-1", "scale.workers"),
-        ("uncertainty.eval.pos=-1", "uncertainty.eval.pos"),
-        ("uncertainty.increment.ori=nan", "uncertainty.increment.ori"),
-        ("residual.buffer_steps=-1", "residual.buffer_steps"),
-        ("residual.scale=[1.0]", "residual.scale"),
-        ("controller.stiffness=[1,2,3]", "controller.stiffness"),
-    ],
-)
-def test_out_of_range_values_fail_naming_the_key(make_cfg, override, key):
-    with pytest.raises(ConfigError) as info:
-        make_cfg(override)
-    assert info.value.key == key
     assert key in str(info.value)
 
 
