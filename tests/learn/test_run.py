@@ -89,10 +89,11 @@ def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp
         start_new_session=True,
     )
     deadline = time.time() + 120
-    checkpoint = killed / "checkpoint.pt"
-    # Wait for the checkpoint after the first training evaluation (the second one).
+    checkpoint, metrics = killed / "checkpoint.pt", killed / "metrics.csv"
+    # Wait for the checkpoint after the first training evaluation (the second one). The
+    # checkpoint is written first and the tables after it, so metrics.csv can lag a moment.
     while time.time() < deadline and proc.poll() is None:
-        if checkpoint.exists() and len(pd.read_csv(killed / "metrics.csv")) >= 3:
+        if checkpoint.exists() and metrics.exists() and len(pd.read_csv(metrics)) >= 3:
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the run finished before it could be killed"
