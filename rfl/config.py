@@ -136,9 +136,16 @@ class PolicyConfig:
 
 @dataclass
 class ObservationConfig:
-    """The ``observation`` group: ``proprio`` (LSTM) or ``vision`` (CNN)."""
+    """The ``observation`` group: ``proprio`` (LSTM) or ``vision`` (CNN).
+
+    Attributes:
+        pos_scale_m: the tcp position entries are divided by this (m), then clipped to
+            +-10. 1.0 (metres) is what every recorded result used; 0.01 makes the search's
+            centimetres O(1) inputs like the scaled wrench.
+    """
 
     name: str = "proprio"
+    pos_scale_m: float = 1.0
 
 
 @dataclass
@@ -512,6 +519,10 @@ def _validate_residual(cfg: DictConfig) -> None:
 def _validate_learning(cfg: DictConfig) -> None:
     if cfg.observation.name not in ("proprio", "vision"):
         raise ConfigError("observation.name", f"unknown observation '{cfg.observation.name}'")
+    if not cfg.observation.pos_scale_m > 0:
+        raise ConfigError(
+            "observation.pos_scale_m", f"must be > 0, got {cfg.observation.pos_scale_m}"
+        )
     sc = cfg.scale
     for key in (
         "train_episodes",

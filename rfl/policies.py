@@ -95,7 +95,10 @@ class CheckpointPolicy:
         self.model = make_model(run_cfg, int(env.action_spec().shape[0]))
         self.model.load_state_dict(state["model"])
         self.model.eval()
-        self.builder = ObservationBuilder(cfg, run_cfg.observation.name)
+        # The run's own scaling (1.0 for runs made before observation.pos_scale_m existed).
+        self.builder = ObservationBuilder(
+            cfg, run_cfg.observation.name, float(run_cfg.observation.get("pos_scale_m", 1.0))
+        )
         self._state = self.model.initial_state(1)
 
     def reset(self, env) -> None:

@@ -8,7 +8,8 @@ the simulator's internal state beyond those sensors. Two kinds, both with a stat
 =========  =====================================================================  ========
 entries    quantity                                                               units
 =========  =====================================================================  ========
-0:3        tcp position, world axes, relative to a reference point (see below)    m
+0:3        tcp position, world axes, relative to a reference point (see below),   1
+           divided by ``observation.pos_scale_m``, clipped to +-POS_CLIP
 3:6        tcp orientation: Euler angles of ``R_tcp R_down^T``, extrinsic x-y-z    rad
 6:9        contact force on the peg, tcp frame, divided by FORCE_SCALE_N          1
 9:12       contact torque about the tcp point, tcp frame, / TORQUE_SCALE_NM       1
@@ -63,6 +64,7 @@ from omegaconf import DictConfig
 
 from rfl.control.fsm import GRAVITY_M_S2, State
 from rfl.control.kinematics import TCP_ROT_IN_FLANGE
+from rfl.errors import ConfigError
 from rfl.sim.task import HOME_Q_RAD
 
 STATE_DIM = 12
@@ -75,6 +77,10 @@ TORQUE_SCALE_NM = 1.0
 """The contact torque about the tcp is divided by this (Nm)."""
 
 WRENCH_CLIP = 10.0
+"""Scaled wrench entries are clipped to +-this (200 N, 10 Nm)."""
+
+POS_CLIP = 10.0
+"""Scaled position entries are clipped to +-this (10 cm at ``pos_scale_m`` = 0.01 m)."""
 """Scaled wrench entries are clipped to +-this (200 N, 10 Nm)."""
 
 KINDS = ("proprio", "vision")
@@ -124,6 +130,8 @@ class ObservationBuilder:
     Args:
         cfg: the root config (``cfg.world`` gives the peg, the nominal hole, the camera size).
         kind: ``"proprio"`` or ``"vision"``.
+        pos_scale_m: the position entries are divided by this (m); ``None`` takes
+            ``cfg.observation.pos_scale_m`` (1.0, i.e. metres, where a config predates it).
 
     Call :meth:`reset` after every ``env.reset()`` (composer may rebuild the physics on a
     reset; the renderer must be bound to the current one), then ``builder(env)``.
@@ -132,10 +140,17 @@ class ObservationBuilder:
         ValueError: an unknown ``kind``.
     """
 
-    def __init__(self, cfg: DictConfig, kind: str = "proprio") -> None:
+    def __init__(
+        self, cfg: DictConfig, kind: str = "proprio", pos_scale_m: float | None = None
+    ) -> None:
         if kind not in KINDS:
             raise ValueError(f"unknown observation kind '{kind}'; kinds: {', '.join(KINDS)}")
         self.kind = kind
+        if pos_scale_m is None:
+            pos_scale_m = float(cfg.observation.get("pos_scale_m", 1.0))
+        if not (math.isfinite(pos_scale_m) and pos_scale_m > 0.0):
+            raise ConfigError("observation.pos_scale_m", f"must be > 0, got {pos_scale_m!r}")
+        self._pos_scale_m = float(pos_scale_m)
         world = cfg.world
         self._nominal_hole = np.asarray(world.hole_nominal_pos_m, float)
         self._length_m = float(world.peg_length_m)
@@ -242,7 +257,8 @@ class ObservationBuilder:
         wrench[:3] /= FORCE_SCALE_N
         wrench[3:] /= TORQUE_SCALE_NM
         out = np.empty(STATE_DIM, np.float32)
-        out[0:3] = pos - self.reference_pos(env)
+        rel = (pos - self.reference_pos(env)) / self._pos_scale_m
+        out[0:3] = np.clip(rel, -POS_CLIP, POS_CLIP)
         out[3:6] = euler_xyz(rot @ ROT_DOWN.T)
         out[6:12] = np.clip(wrench, -WRENCH_CLIP, WRENCH_CLIP)
         if not np.isfinite(out).all():
@@ -269,6 +285,7 @@ class ObservationBuilder:
 __all__ = [
     "FORCE_SCALE_N",
     "KINDS",
+    "POS_CLIP",
     "STATE_DIM",
     "TORQUE_SCALE_NM",
     "WRENCH_CLIP",

@@ -29,6 +29,11 @@ PACKAGES = (
 )
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
+NEUTRAL_ADDED_KEYS: dict[tuple[str, str], object] = {("observation", "pos_scale_m"): 1.0}
+"""Keys added after results were recorded, with the value that reproduces the code before
+them bit for bit. At that value a key is left out of the config hash, so that adding it does
+not mark every recorded run as changed; any other value changes the hash."""
+
 
 def _git(*args: str) -> str | None:
     try:
@@ -46,7 +51,8 @@ def config_hash(cfg: DictConfig) -> str:
     Two runs of one condition with different seeds share the hash; changing any other value
     changes it, except those that do not change a run's results: ``scale.workers`` (tested),
     the labels ``variant`` and ``experiment`` (the preset that swept it) and the test hook
-    ``inject_faults.crash_seeds`` (a run it touches never finishes).
+    ``inject_faults.crash_seeds`` (a run it touches never finishes), and the keys of
+    :data:`NEUTRAL_ADDED_KEYS` at their neutral value.
     """
     container = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(container, dict)
@@ -59,6 +65,10 @@ def config_hash(cfg: DictConfig) -> str:
         container["inject_faults"] = {
             k: v for k, v in container["inject_faults"].items() if k != "crash_seeds"
         }
+    for (group, key), neutral in NEUTRAL_ADDED_KEYS.items():
+        node = container.get(group)
+        if isinstance(node, dict) and key in node and node[key] == neutral:
+            container[group] = {k: v for k, v in node.items() if k != key}
     text = json.dumps(container, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -11,6 +11,7 @@ from rfl.config import compose_config
 from rfl.control.fsm import State
 from rfl.learn.observations import (
     FORCE_SCALE_N,
+    POS_CLIP,
     STATE_DIM,
     TORQUE_SCALE_NM,
     ObservationBuilder,
@@ -125,6 +126,34 @@ def test_position_is_relative_to_preinsert_then_to_the_first_contact(nominal):
     assert steps[i - 1][1][2] < -0.015  # it moved down ~2 cm from the pre-insert point
     assert builder.contacted(env)
     assert np.linalg.norm(steps[i][1][:3]) < 1e-3
+
+
+def test_position_entries_are_divided_by_pos_scale_and_clipped(nominal):
+    cfg, env = nominal
+    metres = ObservationBuilder(cfg, "proprio", pos_scale_m=1.0)
+    scaled = ObservationBuilder(cfg, "proprio", pos_scale_m=0.01)
+    env.reset()
+    raw, out = [], []
+    for builder in (metres, scaled):
+        builder.reset(env)
+    for _ in range(80):  # the approach: from ~0.24 m above the pre-insert point downwards
+        raw.append(metres(env)["observation"])
+        out.append(scaled(env)["observation"])
+        env.step(NO_ACTION)
+    raw, out = np.array(raw, float), np.array(out, float)
+    assert np.abs(raw[:, :3]).max() > 0.1 > np.abs(raw[-1, :3]).max()  # both sides of 10 cm
+    np.testing.assert_allclose(
+        out[:, :3], np.clip(raw[:, :3] / 0.01, -POS_CLIP, POS_CLIP), rtol=1e-5
+    )
+    np.testing.assert_array_equal(out[:, 3:], raw[:, 3:])  # only the position is scaled
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.01, float("nan")])
+def test_a_non_positive_pos_scale_is_refused(scale):
+    from rfl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"observation\.pos_scale_m"):
+        ObservationBuilder(compose_config(["uncertainty=none"]), "proprio", pos_scale_m=scale)
 
 
 def test_wrench_is_tared_in_free_space(nominal):

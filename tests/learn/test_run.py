@@ -136,6 +136,7 @@ def test_residual_none_cannot_be_trained(tmp_path):
         ("scale.train_episodes=0", "scale.train_episodes"),
         ("algo.gamma=1.5", "algo.gamma"),
         ("observation.name=lidar", "observation.name"),
+        ("observation.pos_scale_m=0", "observation.pos_scale_m"),
         ("model.hidden=0", "model.hidden"),
     ],
 )
