@@ -19,6 +19,7 @@ from typing import TextIO
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.utils import JobReturn, JobStatus, filter_overrides
+from hydra.errors import CompactHydraException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 DONE = "DONE"  # the completion marker written by rfl.learn.trainer.Trainer
@@ -26,8 +27,11 @@ JOB_LOG = "job.log"  # a locally launched job's stdout and stderr
 SUMMARY = "sweep_summary.txt"  # the last sweep's outcome, in the sweep directory
 
 
-class SweepJobError(RuntimeError):
-    """A sweep job ended without finishing its run (non-zero exit, signal, exception)."""
+class SweepJobError(CompactHydraException, RuntimeError):
+    """A sweep job ended without finishing its run (non-zero exit, signal, exception).
+
+    Compact: Hydra prints its message, not a traceback, under the summary that named the
+    failed jobs (``HYDRA_FULL_ERROR=1`` shows the traceback)."""
 
 
 @dataclass

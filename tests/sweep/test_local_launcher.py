@@ -119,6 +119,9 @@ def test_a_sweep_survives_failed_jobs_skips_finished_ones_and_reruns_changed_one
     assert "#1 seed=1: FAILED" in first.stderr, first.stderr[-3000:]
     assert "crashes on purpose" in first.stderr
     assert "#3 seed=3: FAILED: killed by SIGKILL" in first.stderr
+    # The failure ends in one line under the summary, not a traceback of Hydra's frames.
+    assert "Traceback" not in first.stderr
+    assert "2 of 4 sweep jobs failed: #1 seed=1; #3 seed=3\n" in first.stderr
     # The progress line, with an ETA while jobs remain, and none after the last.
     progress = [
         line for line in first.stderr.splitlines() if re.match(r"\[sweep\] \d+/4 ended", line)
