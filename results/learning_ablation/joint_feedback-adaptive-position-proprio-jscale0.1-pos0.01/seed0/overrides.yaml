@@ -1,0 +1,7 @@
+- residual=joint_feedback
+- uncertainty=position
+- scale=quick
+- seed=0
+- scale.workers=1
+- residual.scale=[0.1,0.1,0.1,0.1,0.15,0.15,0.15]
+- observation.pos_scale_m=0.01

@@ -1,0 +1,5 @@
+- residual=joint_feedback
+- uncertainty=position
+- scale=quick
+- seed=0
+- observation.pos_scale_m=0.01
