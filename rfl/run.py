@@ -36,11 +36,13 @@ from omegaconf import DictConfig, OmegaConf
 import rfl  # noqa: F401  (headless GL before mujoco)
 from rfl.config import CONF_DIR, register_configs, validate
 from rfl.errors import ConfigError
+from rfl.learn.runlock import RunInUseError
 
 
 def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
     """Validate, write the run's records, train (or resume); returns the metrics table."""
     from rfl.learn.provenance import atomic_write_text, config_hash, provenance
+    from rfl.learn.runlock import run_lock
     from rfl.learn.trainer import DONE, Trainer
     from rfl.sweep.supersede import supersede_stale_run
 
@@ -49,18 +51,20 @@ def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
         raise RuntimeError(f"inject_faults.crash_seeds: seed {cfg.seed} crashes on purpose")
     run_dir.mkdir(parents=True, exist_ok=True)
     done = run_dir / DONE
-    if done.exists() and done.read_text().strip() == config_hash(cfg):
-        print(f"[rfl.run] {run_dir} is complete; skipping", file=sys.stderr)
-        import pandas as pd
+    with run_lock(run_dir):
+        if done.exists() and done.read_text().strip() == config_hash(cfg):
+            print(f"[rfl.run] {run_dir} is complete; skipping", file=sys.stderr)
+            import pandas as pd
 
-        return pd.read_csv(run_dir / "metrics.csv")
-    moved = supersede_stale_run(run_dir, config_hash(cfg))
-    if moved is not None:
-        print(f"[rfl.run] the config changed: moved the old run to {moved}", file=sys.stderr)
-    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(cfg), indent=2))
-    metrics = Trainer(cfg, run_dir, progress=progress).train()
-    plot_run(run_dir, f"{cfg.residual.name}, uncertainty={cfg.uncertainty.name}, seed {cfg.seed}")
+            return pd.read_csv(run_dir / "metrics.csv")
+        moved = supersede_stale_run(run_dir, config_hash(cfg))
+        if moved is not None:
+            print(f"[rfl.run] the config changed: moved the old run to {moved}", file=sys.stderr)
+        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(cfg), indent=2))
+        metrics = Trainer(cfg, run_dir, progress=progress).train()
+        title = f"{cfg.residual.name}, uncertainty={cfg.uncertainty.name}, seed {cfg.seed}"
+        plot_run(run_dir, title)
     return metrics
 
 
@@ -102,6 +106,9 @@ def main(cfg: DictConfig) -> None:
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+    except RunInUseError as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(1)
     evals = metrics[metrics["split"] == "eval"]
     print(
         f"[rfl.run] wrote {run_dir}/metrics.csv and learning_curve.png: eval success "

@@ -16,8 +16,8 @@ from pathlib import Path
 DONE = "DONE"
 PROVENANCE = "provenance.json"
 # Written for the current launch before the run starts: they stay.
-# (run.log is Hydra's job log, open by then.)
-KEEP = frozenset({".hydra", "job.log", "run.log", "overrides.yaml"})
+# (run.log is Hydra's job log, open by then; .lock is held by the run: rfl.learn.runlock.)
+KEEP = frozenset({".hydra", "job.log", "run.log", "overrides.yaml", ".lock"})
 SUPERSEDED = ".superseded"
 
 

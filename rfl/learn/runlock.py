@@ -1,0 +1,49 @@
+"""One process at a time in a run directory.
+
+Two processes training into one directory (a sweep relaunched while its first launch still
+runs, a Slurm job submitted twice) would interleave their checkpoints and tables. The run
+holds an exclusive ``flock`` on ``<run_dir>/.lock`` from before it touches anything until it
+ends; a second process fails at once with a message naming the holder. The kernel releases
+the lock when its holder dies, even by SIGKILL, so a killed run resumes without clean-up.
+The file itself stays (removing it would race with a process about to lock it).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import socket
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+LOCK = ".lock"
+
+
+class RunInUseError(RuntimeError):
+    """Another live process holds the run directory's lock."""
+
+
+@contextmanager
+def run_lock(run_dir: Path) -> Iterator[None]:
+    """Hold ``run_dir``'s lock for the ``with`` block.
+
+    Raises:
+        RunInUseError: another process holds it (the message names its host and pid).
+    """
+    path = Path(run_dir) / LOCK
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "unknown"
+            raise RunInUseError(
+                f"{run_dir} is in use by another process ({holder}); wait for it to end or "
+                f"stop it, then relaunch (the run resumes from its checkpoint)"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"host {socket.gethostname()} pid {os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
