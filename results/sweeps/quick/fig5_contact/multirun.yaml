@@ -377,6 +377,7 @@ residual:
   buffer_steps: 0
 observation:
   name: proprio
+  pos_scale_m: 1.0
 model:
   hidden: 64
   lstm_hidden: 64
