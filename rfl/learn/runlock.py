@@ -5,19 +5,24 @@ runs, a Slurm job submitted twice) would interleave their checkpoints and tables
 holds an exclusive ``flock`` on ``<run_dir>/.lock`` from before it touches anything until it
 ends; a second process fails at once with a message naming the holder. The kernel releases
 the lock when its holder dies, even by SIGKILL, so a killed run resumes without clean-up.
-The file itself stays (removing it would race with a process about to lock it).
+The file itself stays (removing it would race with a process about to lock it). On a file
+system without ``flock`` (some Lustre mounts: ``noflock``) the run warns and goes on
+unlocked.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import os
 import socket
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 LOCK = ".lock"
+_UNSUPPORTED = frozenset({errno.ENOLCK, errno.ENOSYS, errno.EOPNOTSUPP, errno.EINVAL})
 
 
 class RunInUseError(RuntimeError):
@@ -42,6 +47,14 @@ def run_lock(run_dir: Path) -> Iterator[None]:
                 f"{run_dir} is in use by another process ({holder}); wait for it to end or "
                 f"stop it, then relaunch (the run resumes from its checkpoint)"
             ) from None
+        except OSError as error:
+            if error.errno not in _UNSUPPORTED:
+                raise
+            print(
+                f"[rfl.run] warning: cannot lock {path} ({error.strerror}); running unlocked: "
+                f"do not start a second process in this directory",
+                file=sys.stderr,
+            )
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"host {socket.gethostname()} pid {os.getpid()}\n".encode(), 0)
         yield

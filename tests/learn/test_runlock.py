@@ -61,3 +61,18 @@ def test_train_refuses_a_run_directory_in_use_before_writing_anything(tmp_path):
     with run_lock(run_dir), pytest.raises(RunInUseError):
         train(compose_config(["residual=hybrid", "scale=smoke"]), run_dir, progress=False)
     assert sorted(p.name for p in run_dir.iterdir()) == [LOCK]
+
+
+def test_a_file_system_without_flock_warns_and_runs_unlocked(tmp_path, monkeypatch, capsys):
+    import errno
+    import fcntl
+
+    def no_flock(fd, operation):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_flock)
+    entered = False
+    with run_lock(tmp_path):
+        entered = True
+    assert entered
+    assert "cannot lock" in capsys.readouterr().err
