@@ -236,3 +236,47 @@ def test_a_few_options_build_their_environment(overrides):
     assert env.task.uncertainty == pytest.approx(
         (cfg.uncertainty.eval.pos, cfg.uncertainty.eval.ori)
     )
+
+
+def _field_defaults(cls) -> dict[str, object]:
+    import dataclasses
+
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = f.default_factory()
+    return out
+
+
+@pytest.mark.parametrize(
+    ("schema", "target"),
+    [
+        ("rfl.config:AlgoConfig", "rfl.learn.ppo:PPOConfig"),
+        ("rfl.config:ControllerConfig", "rfl.control.impedance:ImpedanceParams"),
+    ],
+)
+def test_the_schemas_defaults_agree_with_the_classes_they_configure(schema, target):
+    """The config schemas repeat some defaults of the classes they build; keep them equal."""
+    import importlib
+
+    def load(spec: str):
+        module, name = spec.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    ours, theirs = _field_defaults(load(schema)), _field_defaults(load(target))
+    shared = sorted(set(ours) & set(theirs) - {"name"})
+    assert len(shared) >= 5, shared
+    assert {k: ours[k] for k in shared} == {k: theirs[k] for k in shared}
+
+
+def test_the_model_schemas_initial_log_std_is_the_models_default():
+    import inspect
+
+    from rfl.config import ModelConfig
+    from rfl.learn.models import RecurrentActorCritic, VisionActorCritic
+
+    for cls in (RecurrentActorCritic, VisionActorCritic):
+        default = inspect.signature(cls).parameters["init_log_std"].default
+        assert default == ModelConfig().init_log_std

@@ -34,8 +34,8 @@ the raw (unclipped) sample and PPO's ratio uses :func:`log_prob` of that raw sam
 is a fixed, deterministic map applied by the env after sampling, so the policy-gradient
 estimate over the raw sample is unbiased, and the ratio new/old compares the same quantity
 on both sides. (A tanh squash would need a Jacobian correction and push probability mass
-to the saturated ends; the zero mean start and ``log_std = -1`` (std 0.37) keep most
-samples inside [-1, 1] anyway.)
+to the saturated ends; the zero mean start and ``log_std = -1.6`` (std 0.2,
+:data:`DEFAULT_INIT_LOG_STD`) keep almost all samples inside [-1, 1] anyway.)
 """
 
 from __future__ import annotations
@@ -74,6 +74,11 @@ State = tuple[Tensor, ...]
 # ----------------------------------------------------------------------------------------
 # Gaussian helpers
 # ----------------------------------------------------------------------------------------
+
+
+DEFAULT_INIT_LOG_STD = -1.6
+"""Initial log std of every action dim: std e^-1.6 = 0.2 of the [-1, 1] action range
+(``model.init_log_std``)."""
 
 
 def sample_action(mean: Tensor, log_std: Tensor, generator: torch.Generator) -> Tensor:
@@ -206,7 +211,7 @@ class RecurrentActorCritic(ActorCritic):
         action_dim: int,
         hidden: int = 64,
         lstm_hidden: int = 64,
-        init_log_std: float = -1.0,
+        init_log_std: float = DEFAULT_INIT_LOG_STD,
     ) -> None:
         super().__init__()
         for key, value in (
@@ -361,7 +366,7 @@ class VisionActorCritic(ActorCritic):
         image_shape: tuple[int, int, int] = (84, 84, 3),
         latent: int = 64,
         hidden: int = 256,
-        init_log_std: float = -1.0,
+        init_log_std: float = DEFAULT_INIT_LOG_STD,
     ) -> None:
         super().__init__()
         for key, value in (

@@ -10,6 +10,7 @@ import torch
 
 from rfl.errors import ConfigError
 from rfl.learn.models import (
+    DEFAULT_INIT_LOG_STD,
     PIXELS_KEY,
     STATE_KEY,
     RecurrentActorCritic,
@@ -42,7 +43,7 @@ def test_initial_mean_action_is_exactly_zero() -> None:
     obs = 100.0 * torch.randn(5, OBS_DIM, generator=_gen(1))
     mean, log_std, value, (h, c) = model.step(obs, model.initial_state(5))
     assert torch.equal(mean, torch.zeros(5, ACTION_DIM))
-    assert torch.equal(log_std, torch.full((5, ACTION_DIM), -1.0))
+    assert torch.equal(log_std, torch.full((5, ACTION_DIM), DEFAULT_INIT_LOG_STD))
     assert value.shape == (5,) and torch.all(value != 0)  # the critic is not zero
     assert h.shape == c.shape == (5, 64)
 
