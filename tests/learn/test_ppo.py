@@ -166,7 +166,8 @@ def _probe(model: RecurrentActorCritic) -> tuple[torch.Tensor, torch.Tensor, tor
 
 def test_update_moves_the_policy_toward_reward() -> None:
     torch.manual_seed(0)
-    model = RecurrentActorCritic(OBS_DIM, 1, hidden=32, lstm_hidden=32)
+    # Exploration std e^-1 = 0.37: the clipped steps move the mean by about that much.
+    model = RecurrentActorCritic(OBS_DIM, 1, hidden=32, lstm_hidden=32, init_log_std=-1.0)
     cfg = PPOConfig(lr=3e-3)
     opt = make_optimizer(model, cfg)
     gen = _gen(1)
