@@ -519,10 +519,7 @@ def _validate_residual(cfg: DictConfig) -> None:
 def _validate_learning(cfg: DictConfig) -> None:
     if cfg.observation.name not in ("proprio", "vision"):
         raise ConfigError("observation.name", f"unknown observation '{cfg.observation.name}'")
-    if not cfg.observation.pos_scale_m > 0:
-        raise ConfigError(
-            "observation.pos_scale_m", f"must be > 0, got {cfg.observation.pos_scale_m}"
-        )
+    _positive(cfg, "observation.pos_scale_m")
     sc = cfg.scale
     for key in (
         "train_episodes",

@@ -81,7 +81,6 @@ WRENCH_CLIP = 10.0
 
 POS_CLIP = 10.0
 """Scaled position entries are clipped to +-this (10 cm at ``pos_scale_m`` = 0.01 m)."""
-"""Scaled wrench entries are clipped to +-this (200 N, 10 Nm)."""
 
 KINDS = ("proprio", "vision")
 """The observation kinds: contact/proprioceptive features (§V-C), or vision (§V-B)."""
@@ -149,7 +148,9 @@ class ObservationBuilder:
         if pos_scale_m is None:
             pos_scale_m = float(cfg.observation.get("pos_scale_m", 1.0))
         if not (math.isfinite(pos_scale_m) and pos_scale_m > 0.0):
-            raise ConfigError("observation.pos_scale_m", f"must be > 0, got {pos_scale_m!r}")
+            raise ConfigError(
+                "observation.pos_scale_m", f"must be a positive finite number, got {pos_scale_m!r}"
+            )
         self._pos_scale_m = float(pos_scale_m)
         world = cfg.world
         self._nominal_hole = np.asarray(world.hole_nominal_pos_m, float)
