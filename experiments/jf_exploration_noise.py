@@ -15,7 +15,8 @@ as the controller alone, counts
 Usage::
 
     python experiments/jf_exploration_noise.py --stds 0.2 0.37 0.6 --pos-std-mm 10 --episodes 60
-    # -> results/learning_ablation/jf_exploration_noise.csv
+    # -> results/learning_ablation/jf_exploration_noise_10mm.csv
+    python experiments/jf_exploration_noise.py --pos-std-mm 16   # the eval difficulty
 
 ``0.2 = exp(-1.6)`` is the default initial std (``model.init_log_std=-1.6``), ``0.37`` is
 ``exp(-1.0)``. 10 mm is where the curriculum of the reference run spends its training
@@ -36,7 +37,7 @@ from rfl.control.fsm import State
 from rfl.sim import build_env
 from rfl.sim.episode import run_episode
 
-OUT = Path("results/learning_ablation/jf_exploration_noise.csv")
+OUT_DIR = Path("results/learning_ablation")
 TCP_SITE = "panda/peg/tcp"
 
 
@@ -67,10 +68,16 @@ def main() -> None:
     parser.add_argument("--pos-std-mm", type=float, default=10.0)
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="default: results/learning_ablation/jf_exploration_noise_<pos>mm.csv",
+    )
     args = parser.parse_args()
     if any(s <= 0 for s in args.stds) or args.pos_std_mm < 0 or args.episodes < 1:
         parser.error("--stds must be > 0, --pos-std-mm >= 0 and --episodes >= 1")
+    if args.out is None:
+        args.out = OUT_DIR / f"jf_exploration_noise_{args.pos_std_mm:g}mm.csv"
     cfg = compose_config(["residual=joint_feedback", "uncertainty=position", f"seed={args.seed}"])
     stds = [0.0, *args.stds]
     envs = {}
