@@ -1,0 +1,8 @@
+- residual=joint_feedback
+- uncertainty=position
+- scale=quick
+- seed=0
+- scale.workers=1
+- model.init_log_std=-1.0
+- algo.gamma=0.995
+- algo.gae_lambda=0.98

@@ -1,0 +1,6 @@
+- residual=joint_feedback
+- uncertainty=position
+- scale=quick
+- seed=0
+- scale.workers=1
+- model.init_log_std=-1.0
