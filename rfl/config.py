@@ -150,13 +150,20 @@ class ObservationConfig:
 
 @dataclass
 class ModelConfig:
-    """Actor-critic sizes (rfl/learn/models.py)."""
+    """Actor-critic sizes (rfl/learn/models.py).
+
+    Attributes:
+        privileged_critic: the critic head also reads the hidden hole pose and the elapsed
+            time (rfl/learn/observations.py, PRIVILEGED_DIM); the actor never does. Off:
+            the paper's shared actor-critic.
+    """
 
     hidden: int = 64
     lstm_hidden: int = 64
     latent: int = 64
     vision_hidden: int = 256
     init_log_std: float = -1.6
+    privileged_critic: bool = False
 
 
 @dataclass

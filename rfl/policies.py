@@ -95,9 +95,14 @@ class CheckpointPolicy:
         self.model = make_model(run_cfg, int(env.action_spec().shape[0]))
         self.model.load_state_dict(state["model"])
         self.model.eval()
-        # The run's own scaling (1.0 for runs made before observation.pos_scale_m existed).
+        # The run's own observation: its scaling (1.0 for runs made before
+        # observation.pos_scale_m existed) and, for a privileged critic, the critic-only
+        # entries, which the actor does not read but the model's input width includes.
         self.builder = ObservationBuilder(
-            cfg, run_cfg.observation.name, float(run_cfg.observation.get("pos_scale_m", 1.0))
+            cfg,
+            run_cfg.observation.name,
+            float(run_cfg.observation.get("pos_scale_m", 1.0)),
+            privileged=bool(run_cfg.model.get("privileged_critic", False)),
         )
         self._state = self.model.initial_state(1)
 

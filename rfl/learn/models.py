@@ -22,6 +22,14 @@ Interface (``B`` batch, ``T`` time, ``A`` action dims, ``S`` the recurrent state
   resetting the state where ``episode_starts`` is true; equal to calling ``step`` one time
   step after another (tested to 1e-6).
 
+Privileged critic (``model.privileged_critic``, off by default; not in the paper): the last
+``privileged_dim`` entries of the observation vector (the recurrent model's ``obs``, the
+vision model's ``state``) are simulator-only facts (the hidden hole pose, see
+:data:`rfl.learn.observations.PRIVILEGED_DIM`). Only the critic head reads them, next to the
+shared trunk's features; the encoder, the LSTM and the actor never do, so the policy stays
+deployable on a robot that cannot know them (asymmetric actor-critic, Pinto et al. 2018).
+The critic's gradient still trains the shared trunk.
+
 Initialisation (Fig. 4 caption): (semi-)orthogonal weights with gain sqrt(2) everywhere,
 the LSTM's too (per gate block), biases zero; the actor's last layer zero (weights and
 bias), so the initial mean action is exactly 0 and training starts from the plain
@@ -183,6 +191,23 @@ class ActorCritic(nn.Module):
         return self.actor_log_std.expand_as(mean)
 
 
+def _check_privileged(key: str, total: int, privileged_dim: int) -> int:
+    """The policy's share of an observation of ``total`` entries; raises ConfigError."""
+    if not isinstance(privileged_dim, int) or not 0 <= privileged_dim < total:
+        raise ConfigError(
+            "model.privileged_critic",
+            f"{privileged_dim!r} privileged entries do not fit in {key}={total}",
+        )
+    return total - privileged_dim
+
+
+def _critic_input(features: Tensor, obs: Tensor, policy_dim: int) -> Tensor:
+    """``features`` (..., F), with the privileged tail ``obs[..., policy_dim:]`` appended."""
+    if obs.shape[-1] == policy_dim:
+        return features
+    return torch.cat([features, obs[..., policy_dim:].to(features.dtype)], dim=-1)
+
+
 # ----------------------------------------------------------------------------------------
 # Recurrent model (§V-C, Fig. 4)
 # ----------------------------------------------------------------------------------------
@@ -197,12 +222,16 @@ class RecurrentActorCritic(ActorCritic):
         actor:  h -> Linear(hidden) -> tanh -> Linear(action_dim)  [zero init] = mean
         critic: h -> Linear(hidden) -> tanh -> Linear(1)           [gain 1]    = value
 
+    With ``privileged_dim`` P > 0 the encoder reads ``obs[..., :D - P]`` and the critic head
+    ``concat(h, obs[..., D - P:])`` (see the module docstring).
+
     Args:
-        obs_dim: observation size D.
+        obs_dim: observation size D (privileged entries included).
         action_dim: action size A.
         hidden: width of the encoder and of each head's hidden layer.
         lstm_hidden: LSTM state size H.
         init_log_std: initial (state-independent) log standard deviation of every action dim.
+        privileged_dim: P, the trailing critic-only entries of ``obs`` (0: none).
     """
 
     def __init__(
@@ -212,6 +241,7 @@ class RecurrentActorCritic(ActorCritic):
         hidden: int = 64,
         lstm_hidden: int = 64,
         init_log_std: float = DEFAULT_INIT_LOG_STD,
+        privileged_dim: int = 0,
     ) -> None:
         super().__init__()
         for key, value in (
@@ -224,10 +254,11 @@ class RecurrentActorCritic(ActorCritic):
         if not math.isfinite(init_log_std):
             raise ConfigError("model.init_log_std", f"must be finite, got {init_log_std!r}")
         self.obs_dim = obs_dim
+        self.policy_dim = _check_privileged("model.obs_dim", obs_dim, privileged_dim)
         self.action_dim = action_dim
         self.lstm_hidden = lstm_hidden
         self.encoder = nn.Sequential(
-            _init_layer(nn.Linear(obs_dim, hidden), HIDDEN_GAIN), nn.Tanh()
+            _init_layer(nn.Linear(self.policy_dim, hidden), HIDDEN_GAIN), nn.Tanh()
         )
         self.lstm = nn.LSTM(hidden, lstm_hidden)
         _init_lstm(self.lstm, HIDDEN_GAIN)
@@ -237,7 +268,7 @@ class RecurrentActorCritic(ActorCritic):
             _init_layer(nn.Linear(hidden, action_dim), 0.0),
         )
         self.critic_head = nn.Sequential(
-            _init_layer(nn.Linear(lstm_hidden, hidden), HIDDEN_GAIN),
+            _init_layer(nn.Linear(lstm_hidden + privileged_dim, hidden), HIDDEN_GAIN),
             nn.Tanh(),
             _init_layer(nn.Linear(hidden, 1), CRITIC_OUT_GAIN),
         )
@@ -256,9 +287,9 @@ class RecurrentActorCritic(ActorCritic):
         keep = ~start.to(torch.bool).unsqueeze(-1)
         return tuple(torch.where(keep, s, torch.zeros_like(s)) for s in state)
 
-    def _heads(self, features: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    def _heads(self, features: Tensor, obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         mean = self.actor_head(features)
-        value = self.critic_head(features).squeeze(-1)
+        value = self.critic_head(_critic_input(features, obs, self.policy_dim)).squeeze(-1)
         return mean, self._log_std_like(mean), value
 
     @torch.no_grad()
@@ -281,14 +312,14 @@ class RecurrentActorCritic(ActorCritic):
         # One LSTM cell on nn.LSTM's own weights: ~25 us against ~85 us for nn.LSTM's
         # sequence call at batch 1 (same math; equal to evaluate_sequence to ~1e-7).
         h1, c1 = torch.lstm_cell(
-            self.encoder(obs),
+            self.encoder(obs[..., : self.policy_dim]),
             (h, c),
             lstm.weight_ih_l0,
             lstm.weight_hh_l0,
             lstm.bias_ih_l0,
             lstm.bias_hh_l0,
         )
-        mean, log_std, value = self._heads(h1)
+        mean, log_std, value = self._heads(h1, obs)
         # An expanded view of a parameter keeps requires_grad even under no_grad: detach.
         return mean, log_std.detach(), value, (h1, c1)
 
@@ -310,7 +341,7 @@ class RecurrentActorCritic(ActorCritic):
         """
         T = obs.shape[0]
         starts = episode_starts.to(torch.bool)
-        x = self.encoder(obs)
+        x = self.encoder(obs[..., : self.policy_dim])
         h, c = initial_state
         # Segment boundaries: t = 0 and every t > 0 where some column resets.
         cuts = [0, *(1 + torch.nonzero(starts[1:].any(dim=1)).flatten()).tolist(), T]
@@ -323,7 +354,7 @@ class RecurrentActorCritic(ActorCritic):
             h, c = h1[0], c1[0]
             outs.append(out)
         features = torch.cat(outs, dim=0)
-        return self._heads(features)
+        return self._heads(features, obs)
 
 
 # ----------------------------------------------------------------------------------------
@@ -357,6 +388,8 @@ class VisionActorCritic(ActorCritic):
         latent: size of the robot-state latent.
         hidden: width of the actor's and the critic's hidden FC layer.
         init_log_std: initial log standard deviation of every action dim.
+        privileged_dim: P, the trailing critic-only entries of ``state`` (0: none); the
+            state latent reads the first ``state_dim - P``, the critic head ``concat(z, rest)``.
     """
 
     def __init__(
@@ -367,6 +400,7 @@ class VisionActorCritic(ActorCritic):
         latent: int = 64,
         hidden: int = 256,
         init_log_std: float = DEFAULT_INIT_LOG_STD,
+        privileged_dim: int = 0,
     ) -> None:
         super().__init__()
         for key, value in (
@@ -381,6 +415,7 @@ class VisionActorCritic(ActorCritic):
         if not math.isfinite(init_log_std):
             raise ConfigError("model.init_log_std", f"must be finite, got {init_log_std!r}")
         self.state_dim = state_dim
+        self.policy_dim = _check_privileged("model.state_dim", state_dim, privileged_dim)
         self.action_dim = action_dim
         self.image_shape = tuple(int(s) for s in image_shape)
         height, width, channels = self.image_shape
@@ -402,7 +437,7 @@ class VisionActorCritic(ActorCritic):
             ) from err
         self.cnn_out = int(cnn_out)
         self.state_encoder = nn.Sequential(
-            _init_layer(nn.Linear(state_dim, latent), HIDDEN_GAIN),
+            _init_layer(nn.Linear(self.policy_dim, latent), HIDDEN_GAIN),
             nn.Tanh(),
             _init_layer(nn.Linear(latent, latent), HIDDEN_GAIN),
             nn.Tanh(),
@@ -414,7 +449,7 @@ class VisionActorCritic(ActorCritic):
             _init_layer(nn.Linear(hidden, action_dim), 0.0),
         )
         self.critic_head = nn.Sequential(
-            _init_layer(nn.Linear(trunk_out, hidden), HIDDEN_GAIN),
+            _init_layer(nn.Linear(trunk_out + privileged_dim, hidden), HIDDEN_GAIN),
             nn.ReLU(),
             _init_layer(nn.Linear(hidden, 1), CRITIC_OUT_GAIN),
         )
@@ -433,12 +468,10 @@ class VisionActorCritic(ActorCritic):
             raise ValueError(f"pixels must end in {self.image_shape}, got {tuple(pixels.shape)}")
         dtype = self.actor_log_std.dtype
         img = pixels.reshape(-1, *self.image_shape).permute(0, 3, 1, 2).to(dtype) / 255.0
-        z = torch.cat(
-            [self.cnn(img), self.state_encoder(state.reshape(-1, state.shape[-1]).to(dtype))],
-            dim=-1,
-        )
+        flat_state = state.reshape(-1, state.shape[-1]).to(dtype)
+        z = torch.cat([self.cnn(img), self.state_encoder(flat_state[:, : self.policy_dim])], dim=-1)
         mean = self.actor_head(z).reshape(*lead, self.action_dim)
-        value = self.critic_head(z).reshape(*lead)
+        value = self.critic_head(_critic_input(z, flat_state, self.policy_dim)).reshape(*lead)
         return mean, self._log_std_like(mean), value
 
     @torch.no_grad()

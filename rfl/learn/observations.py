@@ -15,6 +15,17 @@ entries    quantity                                                             
 9:12       contact torque about the tcp point, tcp frame, / TORQUE_SCALE_NM       1
 =========  =====================================================================  ========
 
+With ``model.privileged_critic`` (off by default; not in the paper) the vector has
+:data:`PRIVILEGED_DIM` more entries, 12:18, that only the critic reads
+(:mod:`rfl.learn.models`): simulator facts that no robot reports, for learning only.
+
+=========  =====================================================================  ========
+12:15      the hidden hole's position (centre of the bore's upper face) minus the  1
+           tcp position, world axes, / PRIVILEGED_POS_SCALE_M, clipped to +-10
+15:17      the hidden hole's tilt about world x and y, / PRIVILEGED_TILT_SCALE_RAD  1
+17         the episode's elapsed time over its time limit (``world.time_limit_s``)   1
+=========  =====================================================================  ========
+
 - ``proprio`` (§V-C): the position is relative to where the first contact happened
   (the state machine's ``contact_pos_m``). Before any contact it is relative to the nominal
   pre-insert position (where the state machine aims the tcp before it moves down to find
@@ -82,6 +93,16 @@ WRENCH_CLIP = 10.0
 POS_CLIP = 10.0
 """Scaled position entries are clipped to +-this (10 cm at ``pos_scale_m`` = 0.01 m)."""
 
+PRIVILEGED_DIM = 6
+"""Critic-only entries appended with ``model.privileged_critic``: hole minus tcp position
+3, hole tilt 2, elapsed time fraction 1."""
+
+PRIVILEGED_POS_SCALE_M = 0.01
+"""The privileged hole-minus-tcp position is divided by this (m): centimetres."""
+
+PRIVILEGED_TILT_SCALE_RAD = 0.1
+"""The privileged hole tilt is divided by this (rad): Table I's tilts are O(0.1 rad)."""
+
 KINDS = ("proprio", "vision")
 """The observation kinds: contact/proprioceptive features (§V-C), or vision (§V-B)."""
 
@@ -131,6 +152,8 @@ class ObservationBuilder:
         kind: ``"proprio"`` or ``"vision"``.
         pos_scale_m: the position entries are divided by this (m); ``None`` takes
             ``cfg.observation.pos_scale_m`` (1.0, i.e. metres, where a config predates it).
+        privileged: append the critic's :data:`PRIVILEGED_DIM` entries; ``None`` takes
+            ``cfg.model.privileged_critic`` (false where a config predates it).
 
     Call :meth:`reset` after every ``env.reset()`` (composer may rebuild the physics on a
     reset; the renderer must be bound to the current one), then ``builder(env)``.
@@ -140,7 +163,11 @@ class ObservationBuilder:
     """
 
     def __init__(
-        self, cfg: DictConfig, kind: str = "proprio", pos_scale_m: float | None = None
+        self,
+        cfg: DictConfig,
+        kind: str = "proprio",
+        pos_scale_m: float | None = None,
+        privileged: bool | None = None,
     ) -> None:
         if kind not in KINDS:
             raise ValueError(f"unknown observation kind '{kind}'; kinds: {', '.join(KINDS)}")
@@ -152,7 +179,12 @@ class ObservationBuilder:
                 "observation.pos_scale_m", f"must be a positive finite number, got {pos_scale_m!r}"
             )
         self._pos_scale_m = float(pos_scale_m)
+        if privileged is None:
+            privileged = bool(cfg.model.get("privileged_critic", False))
+        self.privileged = bool(privileged)
+        self.dim = STATE_DIM + (PRIVILEGED_DIM if self.privileged else 0)
         world = cfg.world
+        self._time_limit_s = float(world.time_limit_s)
         self._nominal_hole = np.asarray(world.hole_nominal_pos_m, float)
         self._length_m = float(world.peg_length_m)
         self._weight_n = np.array([0.0, 0.0, float(world.peg_mass_kg) * GRAVITY_M_S2])
@@ -169,7 +201,7 @@ class ObservationBuilder:
     @property
     def specs(self) -> dict[str, ArraySpec]:
         """Shape and dtype of each entry that :meth:`__call__` returns."""
-        out = {"observation": ArraySpec((STATE_DIM,), np.dtype(np.float32))}
+        out = {"observation": ArraySpec((self.dim,), np.dtype(np.float32))}
         if self.kind == "vision":
             out["pixels"] = ArraySpec(
                 (self._camera_px, self._camera_px, 3), np.dtype(np.uint8), 0, 255
@@ -246,8 +278,21 @@ class ObservationBuilder:
         out[3:] = rot_tcp.T @ torque_tcp
         return out
 
+    def privileged_entries(self, env, tcp_pos: np.ndarray) -> np.ndarray:
+        """The critic's entries (PRIVILEGED_DIM,), scaled (module docstring), float64.
+
+        Args:
+            tcp_pos: the tcp position (3,), world frame, m.
+        """
+        hole = env.task.hole_pose
+        out = np.empty(PRIVILEGED_DIM)
+        out[0:3] = np.clip((hole.pos_m - tcp_pos) / PRIVILEGED_POS_SCALE_M, -POS_CLIP, POS_CLIP)
+        out[3:5] = np.clip(hole.tilt_rad / PRIVILEGED_TILT_SCALE_RAD, -POS_CLIP, POS_CLIP)
+        out[5] = float(env.physics.data.time) / self._time_limit_s
+        return out
+
     def state(self, env) -> np.ndarray:
-        """The state vector (12,) float32 (see the module docstring) of the bound physics."""
+        """The state vector (``self.dim``,) float32 (module docstring) of the bound physics."""
         if self._qpos is None:
             raise RuntimeError("ObservationBuilder.reset(env) must be called first")
         pos, rot = env.task.kinematics.fk(self._qpos.copy())
@@ -257,11 +302,13 @@ class ObservationBuilder:
         wrench = self.wrench_tcp(rot, sensor)
         wrench[:3] /= FORCE_SCALE_N
         wrench[3:] /= TORQUE_SCALE_NM
-        out = np.empty(STATE_DIM, np.float32)
+        out = np.empty(self.dim, np.float32)
         rel = (pos - self.reference_pos(env)) / self._pos_scale_m
         out[0:3] = np.clip(rel, -POS_CLIP, POS_CLIP)
         out[3:6] = euler_xyz(rot @ ROT_DOWN.T)
         out[6:12] = np.clip(wrench, -WRENCH_CLIP, WRENCH_CLIP)
+        if self.privileged:
+            out[STATE_DIM:] = self.privileged_entries(env, pos)
         if not np.isfinite(out).all():
             out[~np.isfinite(out)] = 0.0
         return out
@@ -273,7 +320,7 @@ class ObservationBuilder:
         return self._renderer.render().copy()
 
     def __call__(self, env) -> dict[str, np.ndarray]:
-        """``{"observation": (12,) float32}``, plus ``"pixels"`` (H, W, 3) uint8 for vision.
+        """``{"observation": (self.dim,) float32}``, plus ``"pixels"`` (H, W, 3) uint8 for vision.
 
         The arrays are new (not views of reused buffers).
         """
@@ -287,6 +334,7 @@ __all__ = [
     "FORCE_SCALE_N",
     "KINDS",
     "POS_CLIP",
+    "PRIVILEGED_DIM",
     "STATE_DIM",
     "TORQUE_SCALE_NM",
     "WRENCH_CLIP",

@@ -60,7 +60,8 @@ class EpisodeData:
     """What one episode produced. Arrays are over its T policy steps.
 
     Attributes:
-        obs: (T, 12) float32 state observations; pixels: (T, 84, 84, 3) uint8 or None.
+        obs: (T, D) float32 state observations (D = 12, 18 with the privileged critic);
+            pixels: (T, 84, 84, 3) uint8 or None.
         actions: (T, A) raw Gaussian samples (the env clips them to [-1, 1]).
         log_probs, values, rewards: (T,).
         final_value: the critic's value of the last observation (bootstrap on truncation).
@@ -93,26 +94,31 @@ def episode_seeds(seed: int, env_id: int, episode: int) -> tuple[int, int]:
 def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
     """The actor-critic of ``cfg.observation.name`` (LSTM for proprio, CNN for vision)."""
     from rfl.learn.models import RecurrentActorCritic, VisionActorCritic
-    from rfl.learn.observations import STATE_DIM
+    from rfl.learn.observations import PRIVILEGED_DIM, STATE_DIM
 
     torch.manual_seed(int(cfg.seed))  # parameter initialisation only
     m = cfg.model
+    # The critic-only tail of the state vector (model.privileged_critic; absent in configs
+    # that predate the key).
+    privileged = PRIVILEGED_DIM if bool(m.get("privileged_critic", False)) else 0
     if cfg.observation.name == "vision":
         size = int(cfg.world.camera_size_px)
         return VisionActorCritic(
-            state_dim=STATE_DIM,
+            state_dim=STATE_DIM + privileged,
             action_dim=action_dim,
             image_shape=(size, size, 3),
             latent=m.latent,
             hidden=m.vision_hidden,
             init_log_std=m.init_log_std,
+            privileged_dim=privileged,
         )
     return RecurrentActorCritic(
-        STATE_DIM,
+        STATE_DIM + privileged,
         action_dim,
         hidden=m.hidden,
         lstm_hidden=m.lstm_hidden,
         init_log_std=m.init_log_std,
+        privileged_dim=privileged,
     )
 
 

@@ -54,6 +54,14 @@ def test_check_env_specs_proprio(mode):
     env.close()
 
 
+def test_check_env_specs_with_the_privileged_critic_entries():
+    env = make_env("uncertainty=both", "residual=joint_feedback", "model.privileged_critic=true")
+    check_env_specs(env, seed=0)
+    td = env.rollout(5)
+    assert td["next", "observation"].shape == (td.shape[0], 18)
+    env.close()
+
+
 def test_check_env_specs_no_residual_has_an_empty_action():
     env = make_env("uncertainty=none", "residual=none")
     assert env.action_spec.shape == (0,)

@@ -216,3 +216,47 @@ def test_constructors_validate_arguments() -> None:
         VisionActorCritic(OBS_DIM, ACTION_DIM, image_shape=(84, 84))
     with pytest.raises(ConfigError, match=r"model\.image_shape"):
         VisionActorCritic(OBS_DIM, ACTION_DIM, image_shape=(16, 16, 3))
+
+
+PRIVILEGED = 6
+
+
+def test_privileged_entries_reach_the_critic_and_never_the_actor() -> None:
+    torch.manual_seed(20)
+    model = RecurrentActorCritic(OBS_DIM + PRIVILEGED, ACTION_DIM, privileged_dim=PRIVILEGED)
+    _random_heads(model, 21)
+    T, B = 12, 2
+    obs = torch.randn(T, B, OBS_DIM + PRIVILEGED, generator=_gen(22))
+    other = obs.clone()
+    other[..., OBS_DIM:] = torch.randn(T, B, PRIVILEGED, generator=_gen(23))
+    starts = torch.zeros(T, B, dtype=torch.bool)
+    starts[5, 1] = True
+    state = model.initial_state(B)
+    mean, _, values = model.evaluate_sequence(obs, state, starts)
+    mean_other, _, values_other = model.evaluate_sequence(other, state, starts)
+    assert torch.equal(mean, mean_other)  # the actor (and the LSTM) never read them
+    assert not torch.allclose(values, values_other)  # the critic does
+    ref_mean, ref_value, _ = _step_through(model, obs, state, starts)
+    torch.testing.assert_close(mean.detach(), ref_mean, atol=1e-6, rtol=0)
+    torch.testing.assert_close(values.detach(), ref_value, atol=1e-6, rtol=0)
+    assert model.encoder[0].in_features == OBS_DIM
+
+    torch.manual_seed(24)
+    vision = VisionActorCritic(
+        OBS_DIM + PRIVILEGED, ACTION_DIM, image_shape=(36, 36, 3), privileged_dim=PRIVILEGED
+    )
+    _random_heads(vision, 25)
+    pixels = _images((B, 36, 36, 3), 26)
+    state_obs = torch.randn(B, OBS_DIM + PRIVILEGED, generator=_gen(27))
+    state_other = state_obs.clone()
+    state_other[:, OBS_DIM:] += 1.0
+    m1, _, v1, _ = vision.step({PIXELS_KEY: pixels, STATE_KEY: state_obs})
+    m2, _, v2, _ = vision.step({PIXELS_KEY: pixels, STATE_KEY: state_other})
+    assert torch.equal(m1, m2) and not torch.allclose(v1, v2)
+
+
+def test_privileged_entries_must_leave_the_policy_some_inputs() -> None:
+    with pytest.raises(ConfigError, match=r"model\.privileged_critic"):
+        RecurrentActorCritic(PRIVILEGED, ACTION_DIM, privileged_dim=PRIVILEGED)
+    with pytest.raises(ConfigError, match=r"model\.privileged_critic"):
+        VisionActorCritic(OBS_DIM, ACTION_DIM, privileged_dim=-1)

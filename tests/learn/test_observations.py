@@ -227,3 +227,39 @@ def test_vision_observation_renders_the_hand_camera(nominal):
     builder.reset(env)
     np.testing.assert_array_equal(builder(env)["pixels"], first["pixels"])
     builder.close()
+
+
+def test_privileged_entries_are_the_hidden_hole_pose_and_the_elapsed_time():
+    from rfl.learn.observations import (
+        PRIVILEGED_DIM,
+        PRIVILEGED_POS_SCALE_M,
+        PRIVILEGED_TILT_SCALE_RAD,
+    )
+
+    cfg = compose_config(["uncertainty=both", "residual=none", "model.privileged_critic=true"])
+    env = build_env(cfg)
+    env.random_state.seed(3)
+    privileged = ObservationBuilder(cfg, "proprio")
+    plain = ObservationBuilder(cfg, "proprio", privileged=False)
+    assert privileged.specs["observation"].shape == (STATE_DIM + PRIVILEGED_DIM,)
+    assert plain.specs["observation"].shape == (STATE_DIM,)
+    env.reset()
+    for builder in (privileged, plain):
+        builder.reset(env)
+    hole = env.task.hole_pose
+    assert np.linalg.norm(hole.offset_m) > 0 and np.linalg.norm(hole.tilt_rad) > 0
+    for _ in range(3):
+        env.step(NO_ACTION)
+    out, ref = privileged(env)["observation"], plain(env)["observation"]
+    np.testing.assert_array_equal(out[:STATE_DIM], ref)  # the policy's part is unchanged
+    tcp = env.physics.named.data.site_xpos["panda/peg/tcp"]
+    np.testing.assert_allclose(
+        out[STATE_DIM : STATE_DIM + 3],
+        np.clip((hole.pos_m - tcp) / PRIVILEGED_POS_SCALE_M, -POS_CLIP, POS_CLIP),
+        atol=1e-4,
+    )
+    np.testing.assert_allclose(
+        out[STATE_DIM + 3 : STATE_DIM + 5], hole.tilt_rad / PRIVILEGED_TILT_SCALE_RAD, rtol=1e-6
+    )
+    assert out[-1] == pytest.approx(env.physics.data.time / cfg.world.time_limit_s, rel=1e-6)
+    assert 0.0 < out[-1] < 1.0

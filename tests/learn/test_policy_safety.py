@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from rfl.config import compose_config
+from rfl.learn.observations import PRIVILEGED_DIM, STATE_DIM
 from rfl.learn.rollout import EpisodeJob, EpisodeRunner
 from rfl.residual.base import ResidualCommand
 from rfl.sim.loop import STAT_MAX_ABS_TORQUE_NM, STAT_MAX_TORQUE_RATE_NM_S
@@ -40,13 +41,19 @@ def test_random_weights_keep_torques_within_limits_and_residuals_within_scale(mo
 
 
 @pytest.mark.slow
-def test_evaluate_a_trained_checkpoint(tmp_path):
+@pytest.mark.parametrize("privileged", [False, True])
+def test_evaluate_a_trained_checkpoint(tmp_path, privileged):
+    """Train at smoke scale, evaluate the checkpoint; with a privileged critic, the wider
+    observation goes through rollouts, the learner, the checkpoint and its evaluation."""
     from rfl.errors import ConfigError
     from rfl.evaluate import evaluate
     from rfl.run import train
 
     run = tmp_path / "run"
-    train(compose_config(["residual=hybrid", "uncertainty=none"]), run, progress=False)
+    train_cfg = compose_config(
+        ["residual=hybrid", "uncertainty=none", f"model.privileged_critic={privileged}"]
+    )
+    train(train_cfg, run, progress=False)
     cfg = compose_config(
         [
             "residual=hybrid",
@@ -59,6 +66,10 @@ def test_evaluate_a_trained_checkpoint(tmp_path):
     )
     summary = evaluate(cfg, tmp_path / "eval")
     assert summary["episodes"] == 2 and summary["success_rate"] == 1.0
+    if privileged:
+        model = torch.load(run / "checkpoint.pt", weights_only=False)["model"]
+        assert model["encoder.0.weight"].shape[1] == STATE_DIM  # the actor's trunk: 12 inputs
+        assert model["critic_head.0.weight"].shape[1] == 64 + PRIVILEGED_DIM
     wrong = compose_config(
         ["residual=effort", "policy=checkpoint", f"policy.path={run}"], config_name="evaluate"
     )

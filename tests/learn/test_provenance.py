@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from omegaconf import OmegaConf
 
 from rfl.config import compose_config
@@ -21,10 +22,13 @@ def test_a_key_added_at_its_neutral_value_keeps_the_hash_of_configs_recorded_bef
         assert config_hash(cfg) == config_hash(_without(cfg, group, key))
 
 
-def test_a_key_added_at_another_value_changes_the_hash():
+@pytest.mark.parametrize(
+    "override", ["observation.pos_scale_m=0.01", "model.privileged_critic=true"]
+)
+def test_a_key_added_at_another_value_changes_the_hash(override):
     plain = compose_config(["residual=hybrid"])
-    scaled = compose_config(["residual=hybrid", "observation.pos_scale_m=0.01"])
-    assert config_hash(plain) != config_hash(scaled)
+    changed = compose_config(["residual=hybrid", override])
+    assert config_hash(plain) != config_hash(changed)
 
 
 def test_the_seed_does_not_change_the_hash_and_a_learning_value_does():
