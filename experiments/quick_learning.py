@@ -10,6 +10,9 @@ Usage::
 
     python experiments/quick_learning.py                 # all settings, seeds 0 1 2
     python experiments/quick_learning.py --seeds 0 --collect-only
+
+A setting may carry extra overrides (its run folder then ends in their label) and its own
+seeds: the plain joint-feedback run is kept as the reference of the privileged-critic one.
 """
 
 from __future__ import annotations
@@ -18,17 +21,40 @@ import argparse
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-SETTINGS = [("joint_feedback", "position"), ("effort", "orientation"), ("hybrid", "both")]
+
+@dataclass(frozen=True)
+class Setting:
+    """One learning curve: residual mode, uncertainty group, extra overrides."""
+
+    residual: str
+    uncertainty: str
+    overrides: tuple[str, ...] = ()
+    label: str = ""
+    """Suffix of the run folder for the extra overrides."""
+    seeds: tuple[int, ...] | None = None
+    """Seeds to run and collect; None: ``--seeds``."""
+
+    def run_dir(self, seed: int) -> Path:
+        return (
+            RUNS
+            / f"{self.residual}-adaptive-{self.uncertainty}-proprio{self.label}"
+            / f"seed{seed}"
+        )
+
+
+SETTINGS = [
+    Setting("joint_feedback", "position", seeds=(0,)),
+    Setting("joint_feedback", "position", ("model.privileged_critic=true",), "-privileged"),
+    Setting("effort", "orientation"),
+    Setting("hybrid", "both"),
+]
 RUNS = Path("results/runs/quick")
 OUT = Path("results/learning")
-
-
-def run_dir(residual: str, uncertainty: str, seed: int) -> Path:
-    return RUNS / f"{residual}-adaptive-{uncertainty}-proprio" / f"seed{seed}"
 
 
 def main() -> None:
@@ -38,9 +64,10 @@ def main() -> None:
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     rows = []
-    for residual, uncertainty in SETTINGS:
-        for seed in args.seeds:
-            src = run_dir(residual, uncertainty, seed)
+    for setting in SETTINGS:
+        residual, uncertainty = setting.residual, setting.uncertainty
+        for seed in setting.seeds or args.seeds:
+            src = setting.run_dir(seed)
             # A finished run is kept even when the config has changed since (rfl.run would
             # move it aside and train again); its config.yaml and hash are in its tables.
             if not args.collect_only and not (src / "DONE").exists():
@@ -52,6 +79,8 @@ def main() -> None:
                     f"uncertainty={uncertainty}",
                     "scale=quick",
                     f"seed={seed}",
+                    *setting.overrides,
+                    f"hydra.run.dir={src}",
                 ]
                 subprocess.run(command, check=True)
             if not (src / "DONE").exists():
@@ -74,6 +103,7 @@ def main() -> None:
                 {
                     "residual": residual,
                     "uncertainty": uncertainty,
+                    "overrides": " ".join(setting.overrides),
                     "seed": seed,
                     "zero_shot": evals["success_rate"].iloc[0],
                     "final": evals["success_rate"].iloc[-1],
