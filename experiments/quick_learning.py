@@ -119,8 +119,16 @@ def main() -> None:
         from rfl.analysis.figures import learning_curves, save
         from rfl.analysis.results import load_metrics
 
+        metrics = load_metrics(OUT)
+        # One curve per setting: a setting with extra overrides is labelled by its folder
+        # suffix (the runs' own label is the residual mode only).
+        folder = metrics["run_dir"].astype(str).str.split("/").str[0]
+        for setting in SETTINGS:
+            if setting.label:
+                mine = folder == setting.run_dir(0).parent.name
+                metrics.loc[mine, "variant"] = f"{setting.residual} ({setting.label.strip('-')})"
         save(
-            learning_curves(load_metrics(OUT), title="quick scale, eval split, 0.25 std"),
+            learning_curves(metrics, title="quick scale, eval split, 0.25 std"),
             OUT / "curves",
         )
         print(f"wrote {OUT}/summary.csv and curves.png")
