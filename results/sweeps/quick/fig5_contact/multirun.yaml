@@ -384,6 +384,7 @@ model:
   latent: 64
   vision_hidden: 256
   init_log_std: -1.6
+  privileged_critic: false
 algo:
   name: ppo
   gamma: 0.99
