@@ -1,0 +1,7 @@
+- residual=joint_feedback
+- uncertainty=position
+- scale=quick
+- seed=0
+- scale.workers=1
+- model.privileged_critic=true
+- model.init_log_std=-1.0
