@@ -23,6 +23,7 @@ from hydra.errors import CompactHydraException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 DONE = "DONE"  # the completion marker written by rfl.learn.trainer.Trainer
+CHECKPOINT = "checkpoint.pt"  # rfl.learn.trainer.CHECKPOINT (not imported: torch)
 JOB_LOG = "job.log"  # a locally launched job's stdout and stderr
 SUMMARY = "sweep_summary.txt"  # the last sweep's outcome, in the sweep directory
 
@@ -53,6 +54,10 @@ class SweepJob:
     sweep_config: DictConfig
     label: str = ""
     """The overrides that tell this job from the sweep's others (e.g. ``seed=3``)."""
+
+    def has_checkpoint(self) -> bool:
+        """Whether the run directory holds a checkpoint (the job will resume from it)."""
+        return (self.run_dir / CHECKPOINT).is_file()
 
     def is_finished(self) -> bool:
         """Whether the run directory holds a completion marker for this very config."""
@@ -172,9 +177,10 @@ class SweepProgress:
     """Counts the sweep's jobs and prints a progress line with an ETA when one ends.
 
     The ETA is the mean wall time of the jobs that ran here, times the jobs still to end,
-    over the number that run at once. With ``from_rate`` (a scheduler's queue, where a job's
-    time from submission includes its wait) it is the time so far per job ended, times the
-    jobs still to end.
+    over the number that run at once. Jobs that resumed from a checkpoint ran only their
+    rest, so they count only while no job has run from the start. With ``from_rate`` (a
+    scheduler's queue, where a job's time from submission includes its wait) it is the time
+    so far per job ended, times the jobs still to end.
     """
 
     def __init__(
@@ -185,6 +191,7 @@ class SweepProgress:
         self.start = time.monotonic()
         self.finished = self.failed = self.skipped = 0
         self.durations: list[float] = []
+        self.resumed: list[bool] = []
         self.failures: list[tuple[SweepJob, str]] = []
 
     @property
@@ -197,9 +204,17 @@ class SweepProgress:
             f"[sweep] #{job.index} {job.label}: finished before (DONE); skipped", file=self.stream
         )
 
-    def end(self, job: SweepJob, ok: bool, seconds: float, reason: str = "") -> None:
-        """Record a job's end (``reason``: why it failed) and print the progress line."""
+    def end(
+        self, job: SweepJob, ok: bool, seconds: float, reason: str = "", resumed: bool = False
+    ) -> None:
+        """Record a job's end and print the progress line.
+
+        Args:
+            reason: why it failed.
+            resumed: it started from a checkpoint (its time is not a whole run's).
+        """
         self.durations.append(seconds)
+        self.resumed.append(resumed)
         if ok:
             self.finished += 1
         else:
@@ -219,7 +234,9 @@ class SweepProgress:
             if self.from_rate:
                 eta = elapsed / len(self.durations) * remaining
             else:
-                mean = sum(self.durations) / len(self.durations)
+                whole = [s for s, r in zip(self.durations, self.resumed, strict=True) if not r]
+                samples = whole or self.durations
+                mean = sum(samples) / len(samples)
                 eta = mean * -(-remaining // self.parallel)
             text += f", ETA {format_duration(eta)}"
         return text

@@ -66,6 +66,8 @@ class _Running:
     process: subprocess.Popen
     log: Any
     start: float
+    resumed: bool
+    """The run had a checkpoint when the job started."""
 
 
 def _terminated(signum: int, frame: object) -> None:
@@ -185,7 +187,8 @@ class RflLocalLauncher(Launcher):
                     reason = "" if ok else _reason(code, log_path)
                     if code == 0 and not ok:
                         reason = f"exit status 0 but no DONE marker; log {log_path}"
-                    progress.end(item.job, ok, time.monotonic() - item.start, reason)
+                    seconds = time.monotonic() - item.start
+                    progress.end(item.job, ok, seconds, reason, resumed=item.resumed)
                     status[item.job.index] = JobStatus.COMPLETED if ok else JobStatus.FAILED
         except BaseException:
             self._stop(running)
@@ -196,6 +199,7 @@ class RflLocalLauncher(Launcher):
         return job_returns(jobs, status, progress)
 
     def _start(self, job: SweepJob) -> _Running:
+        resumed = job.has_checkpoint()
         job.run_dir.mkdir(parents=True, exist_ok=True)
         log = open(job.run_dir / JOB_LOG, "a")  # noqa: SIM115  (closed when the job ends)
         log.write(f"$ {' '.join(self.command(job))}\n")
@@ -207,7 +211,7 @@ class RflLocalLauncher(Launcher):
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # its own process group: stopping it stops its workers
         )
-        return _Running(job, process, log, time.monotonic())
+        return _Running(job, process, log, time.monotonic(), resumed)
 
     @staticmethod
     def _stop(running: list[_Running]) -> None:

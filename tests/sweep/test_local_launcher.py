@@ -381,3 +381,22 @@ def test_a_bad_value_fails_the_sweep_before_any_job_runs(tmp_path):
     assert "config key 'scale.train_episodes': must be >= 1" in done.stderr
     assert "sweep job: seed=0" in done.stderr
     assert not list(sweep.rglob("job.log"))  # no job was started
+
+
+def test_a_resumed_job_counts_for_the_eta_only_until_a_whole_job_has_ended():
+    progress = SweepProgress(total=4, parallel=1, stream=io.StringIO())
+    progress.end(_job(0), ok=True, seconds=10.0, resumed=True)  # only its last part ran
+    assert progress.line().endswith(", ETA 30s")  # nothing better to go on yet
+    progress.end(_job(1), ok=True, seconds=100.0)
+    assert progress.line().endswith(", ETA 3m20s")  # 2 left x 100 s, not x 55 s
+
+
+def test_a_job_knows_whether_it_will_resume(tmp_path):
+    from rfl.learn.trainer import CHECKPOINT
+
+    job = _job(0)
+    job.run_dir = tmp_path / "seed0"
+    assert not job.has_checkpoint()
+    job.run_dir.mkdir()
+    (job.run_dir / CHECKPOINT).write_bytes(b"")
+    assert job.has_checkpoint()
