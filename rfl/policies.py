@@ -74,7 +74,7 @@ class CheckpointPolicy:
         import torch
         from omegaconf import OmegaConf
 
-        from rfl.learn.observations import ObservationBuilder
+        from rfl.learn.observations import ObservationBuilder, privileged_dim
         from rfl.learn.rollout import make_model
 
         checkpoint = Path(path)
@@ -102,7 +102,7 @@ class CheckpointPolicy:
             cfg,
             run_cfg.observation.name,
             float(run_cfg.observation.get("pos_scale_m", 1.0)),
-            privileged=bool(run_cfg.model.get("privileged_critic", False)),
+            privileged=bool(privileged_dim(run_cfg)),
         )
         self._state = self.model.initial_state(1)
 

@@ -103,6 +103,13 @@ PRIVILEGED_POS_SCALE_M = 0.01
 PRIVILEGED_TILT_SCALE_RAD = 0.1
 """The privileged hole tilt is divided by this (rad): Table I's tilts are O(0.1 rad)."""
 
+
+def privileged_dim(cfg: DictConfig) -> int:
+    """:data:`PRIVILEGED_DIM` with ``model.privileged_critic``, else 0 (also for configs
+    that predate the key): the one place that reads it for the builder and the models."""
+    return PRIVILEGED_DIM if bool(cfg.model.get("privileged_critic", False)) else 0
+
+
 KINDS = ("proprio", "vision")
 """The observation kinds: contact/proprioceptive features (§V-C), or vision (§V-B)."""
 
@@ -179,9 +186,7 @@ class ObservationBuilder:
                 "observation.pos_scale_m", f"must be a positive finite number, got {pos_scale_m!r}"
             )
         self._pos_scale_m = float(pos_scale_m)
-        if privileged is None:
-            privileged = bool(cfg.model.get("privileged_critic", False))
-        self.privileged = bool(privileged)
+        self.privileged = bool(privileged_dim(cfg)) if privileged is None else bool(privileged)
         self.dim = STATE_DIM + (PRIVILEGED_DIM if self.privileged else 0)
         world = cfg.world
         self._time_limit_s = float(world.time_limit_s)
@@ -341,4 +346,5 @@ __all__ = [
     "ArraySpec",
     "ObservationBuilder",
     "euler_xyz",
+    "privileged_dim",
 ]

@@ -94,13 +94,11 @@ def episode_seeds(seed: int, env_id: int, episode: int) -> tuple[int, int]:
 def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
     """The actor-critic of ``cfg.observation.name`` (LSTM for proprio, CNN for vision)."""
     from rfl.learn.models import RecurrentActorCritic, VisionActorCritic
-    from rfl.learn.observations import PRIVILEGED_DIM, STATE_DIM
+    from rfl.learn.observations import STATE_DIM, privileged_dim
 
     torch.manual_seed(int(cfg.seed))  # parameter initialisation only
     m = cfg.model
-    # The critic-only tail of the state vector (model.privileged_critic; absent in configs
-    # that predate the key).
-    privileged = PRIVILEGED_DIM if bool(m.get("privileged_critic", False)) else 0
+    privileged = privileged_dim(cfg)  # the critic-only tail of the state vector
     if cfg.observation.name == "vision":
         size = int(cfg.world.camera_size_px)
         return VisionActorCritic(
