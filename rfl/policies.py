@@ -90,6 +90,14 @@ class CheckpointPolicy:
                 f"the checkpoint was trained with residual={run_cfg.residual.name}; "
                 f"evaluate it with the same residual",
             )
+        trained_scale = [float(v) for v in run_cfg.residual.scale]
+        if trained_scale != [float(v) for v in cfg.residual.scale]:
+            # An action of 1 would mean another joint offset, torque or wrench than in training.
+            raise ConfigError(
+                "residual.scale",
+                f"the checkpoint was trained with residual.scale={trained_scale}; "
+                f"evaluate it with the same scale, got {list(cfg.residual.scale)}",
+            )
         state = torch.load(checkpoint, weights_only=False)
         self.env = env
         self.model = make_model(run_cfg, int(env.action_spec().shape[0]))

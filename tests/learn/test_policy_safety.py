@@ -75,6 +75,17 @@ def test_evaluate_a_trained_checkpoint(tmp_path, privileged):
     )
     with pytest.raises(ConfigError, match="residual"):
         evaluate(wrong, tmp_path / "wrong")
+    rescaled = compose_config(
+        [
+            "residual=hybrid",
+            f"residual.scale=[{','.join(['1.0'] * 14)}]",
+            "policy=checkpoint",
+            f"policy.path={run}",
+        ],
+        config_name="evaluate",
+    )
+    with pytest.raises(ConfigError, match=r"residual\.scale"):
+        evaluate(rescaled, tmp_path / "rescaled")
     missing = compose_config(["residual=hybrid", "policy=checkpoint"], config_name="evaluate")
     with pytest.raises(ConfigError, match=r"policy\.path"):
         evaluate(missing, tmp_path / "missing")
