@@ -14,7 +14,10 @@ The first point of every curve is the controller alone: ``scale.zero_shot_episod
 evaluation episodes with a zero action, at training episode 0; the last is the final policy,
 ``scale.final_eval_episodes`` evaluation episodes after the last update.
 
-State that a resume needs (model, optimiser, curricula, counters, the metric rows so far) is
+Each PPO update adds a row of its diagnostics (KL, clip fraction, losses, explained
+variance, std) to ``learner.csv`` (:data:`LEARNER_COLUMNS`).
+
+State that a resume needs (model, optimiser, curricula, counters, the table rows so far) is
 checkpointed atomically after every evaluation point; everything random derives from the
 seed and counters (:func:`rfl.learn.rollout.episode_seeds`), so a resumed run continues
 exactly as the uninterrupted one would.
@@ -41,6 +44,26 @@ from rfl.learn.rollout import EVAL, TRAIN, EpisodeData, EpisodeJob, EpisodePool,
 METRICS_COLUMNS = [*METRIC_COLUMNS, "episodes", "faults"]
 """``metrics.csv``: the columns that :mod:`rfl.analysis.results` reads, then the number of
 episodes behind each success rate and how many of them ended in a physics fault."""
+LEARNER_COLUMNS = [
+    "update",
+    "episode",
+    "learning_steps",
+    "actor_frozen",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_fraction",
+    "explained_variance",
+    "std",
+    "grad_norm",
+    "epochs",
+]
+"""``learner.csv``: one row per PPO update, after it: its index, the training episodes and
+policy steps learnt from so far, whether only the critic learnt, and the update's
+diagnostics averaged over its minibatch steps (:func:`rfl.learn.ppo.ppo_update`; ``std`` is
+the actor's mean standard deviation in action units after the update, ``explained_variance``
+that of the rollout's values on the update's returns, before it)."""
 CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_EVERY = 500  # training episodes; also after every evaluation point
 DONE = DONE_FILE
@@ -170,6 +193,7 @@ class Trainer:
         ]
         self.counters = Counters(eval_episodes=[0] * int(self.scale.n_eval_envs))
         self.rows: list[dict] = []
+        self.learner_rows: list[dict] = []
         self._pending: list[EpisodeData] = []  # training episodes not yet learnt from
 
     # ---- checkpoints --------------------------------------------------------------------
@@ -187,6 +211,7 @@ class Trainer:
             "curricula": [c.state_dict() for c in self.curricula],
             "counters": self.counters.__dict__.copy(),
             "rows": list(self.rows),
+            "learner_rows": list(self.learner_rows),
             "pending": list(self._pending),
             "torch_rng": torch.get_rng_state(),
         }
@@ -211,6 +236,7 @@ class Trainer:
             curriculum.load_state_dict(saved)
         self.counters = Counters(**state["counters"])
         self.rows = list(state["rows"])
+        self.learner_rows = list(state.get("learner_rows", []))  # none before learner.csv
         self._pending = list(state["pending"])
         torch.set_rng_state(state["torch_rng"])
         return True
@@ -221,6 +247,8 @@ class Trainer:
         history = [row for c in self.curricula for row in c.history_rows()]
         curriculum = pd.DataFrame(history, columns=list(CURRICULUM_COLUMNS))
         atomic_write_text(self.run_dir / "curriculum.csv", curriculum.to_csv(index=False))
+        learner = pd.DataFrame(self.learner_rows, columns=LEARNER_COLUMNS)
+        atomic_write_text(self.run_dir / "learner.csv", learner.to_csv(index=False))
 
     # ---- the loop -----------------------------------------------------------------------
 
@@ -396,7 +424,16 @@ class Trainer:
         )
         generator = torch.Generator().manual_seed(int(self.cfg.seed) * 1_000_003 + c.updates)
         self.model.train()
-        ppo_update(self.model, self.optimizer, batch, self.ppo, frozen, generator=generator)
+        stats = ppo_update(self.model, self.optimizer, batch, self.ppo, frozen, generator=generator)
         self.model.eval()
         c.updates += 1
         c.learning_steps += sum(r.policy_steps for r in usable)
+        row = {
+            "update": c.updates,
+            "episode": c.train_episodes,
+            "learning_steps": c.learning_steps,
+            "actor_frozen": bool(frozen),
+        }
+        for name in LEARNER_COLUMNS[4:]:
+            row[name] = float(stats[f"train/{name}"])
+        self.learner_rows.append(row)

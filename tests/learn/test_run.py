@@ -25,6 +25,10 @@ def _metrics(path: Path) -> pd.DataFrame:
     return pd.read_csv(path / "metrics.csv")[DETERMINISTIC]
 
 
+def _learner(path: Path) -> pd.DataFrame:
+    return pd.read_csv(path / "learner.csv")
+
+
 def _cfg(*overrides):
     return compose_config(["residual=hybrid", "uncertainty=both", "scale=smoke", *overrides])
 
@@ -36,6 +40,7 @@ def test_same_seed_same_metrics_other_seed_differs(tmp_path):
     train(_cfg("seed=2"), tmp_path / "c", progress=False)
     a, b, c = (_metrics(tmp_path / x) for x in "abc")
     pd.testing.assert_frame_equal(a, b)  # every column but wall_s
+    pd.testing.assert_frame_equal(_learner(tmp_path / "a"), _learner(tmp_path / "b"))
     assert not a.drop(columns=["seed", "run_id"]).equals(c.drop(columns=["seed", "run_id"]))
     # The records of a run.
     run = tmp_path / "a"
@@ -44,10 +49,15 @@ def test_same_seed_same_metrics_other_seed_differs(tmp_path):
         "provenance.json",
         "metrics.csv",
         "curriculum.csv",
+        "learner.csv",
         "checkpoint.pt",
         "DONE",
     ):
         assert (run / name).exists(), name
+    learner = _learner(run)
+    assert list(learner["update"]) == list(range(1, len(learner) + 1)) and len(learner) >= 2
+    assert learner["actor_frozen"].iloc[0] and not learner["actor_frozen"].iloc[-1]
+    assert learner[["approx_kl", "clip_fraction", "std"]].notna().all().all()
     provenance = json.loads((run / "provenance.json").read_text())
     assert provenance["seed"] == 1 and "torch" in provenance["packages"]
     assert set(provenance) >= {"git_commit", "git_dirty", "threads", "platform"}
@@ -104,6 +114,7 @@ def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp
     assert done.returncode == 0, done.stderr[-2000:]
     assert "resuming" in done.stderr
     pd.testing.assert_frame_equal(_metrics(killed), _metrics(reference))
+    pd.testing.assert_frame_equal(_learner(killed), _learner(reference))
     episodes = _metrics(killed).query("split == 'eval'")["episode"]
     assert episodes.is_unique  # no evaluation point lost or duplicated
 
