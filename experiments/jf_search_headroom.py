@@ -16,8 +16,11 @@ the controller's own kinematic model; the action is ``dq / residual.scale`` clip
 
 Usage::
 
-    python experiments/jf_search_headroom.py --gains 0 0.5 0.7 --episodes 60
+    python experiments/jf_search_headroom.py --gains 0 0.5 0.6 0.7 0.8 0.85 0.9 --episodes 60
     # -> results/learning_ablation/jf_search_headroom.csv
+    python experiments/jf_search_headroom.py --gains 0.7 0.8 0.9 \
+        --overrides "residual.scale=[0.1,0.1,0.1,0.1,0.15,0.15,0.15]" \
+        --out results/learning_ablation/jf_search_headroom_jscale0.1.csv
 """
 
 from __future__ import annotations
@@ -62,10 +65,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument(
+        "--overrides",
+        nargs="*",
+        default=[],
+        help="more config overrides, e.g. residual.scale=[0.1,0.1,0.1,0.1,0.15,0.15,0.15]",
+    )
     args = parser.parse_args()
     if any(not 0.0 <= g < 1.0 for g in args.gains):
         parser.error("--gains must be in [0, 1): the magnification is 1 / (1 - k)")
-    cfg = compose_config(["residual=joint_feedback", "uncertainty=position", f"seed={args.seed}"])
+    cfg = compose_config(
+        ["residual=joint_feedback", "uncertainty=position", f"seed={args.seed}", *args.overrides]
+    )
     scale = np.asarray(cfg.residual.scale, float)
     rows, holes = [], None
     for gain in args.gains:

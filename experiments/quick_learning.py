@@ -50,6 +50,12 @@ class Setting:
 SETTINGS = [
     Setting("joint_feedback", "position", seeds=(0,)),
     Setting("joint_feedback", "position", ("model.privileged_critic=true",), "-privileged"),
+    Setting(
+        "joint_feedback",
+        "position",
+        ("model.privileged_critic=true", "algo.lr=1e-3"),
+        "-privileged-lr1e-3",
+    ),
     Setting("effort", "orientation"),
     Setting("hybrid", "both"),
 ]
