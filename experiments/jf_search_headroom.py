@@ -21,6 +21,8 @@ Usage::
     python experiments/jf_search_headroom.py --gains 0.7 0.8 0.9 \
         --overrides "residual.scale=[0.1,0.1,0.1,0.1,0.15,0.15,0.15]" \
         --out results/learning_ablation/jf_search_headroom_jscale0.1.csv
+    python experiments/jf_search_headroom.py --gains 0.5 0.7 --gain-y 0 \
+        --out results/learning_ablation/jf_search_headroom_x_only.csv
 """
 
 from __future__ import annotations
@@ -41,18 +43,20 @@ from rfl.sim.episode import run_episode
 OUT = Path("results/learning_ablation/jf_search_headroom.csv")
 
 
-def magnifying_policy(env, gain: float, scale: np.ndarray):
-    """The residual above for ``env`` (a callable timestep -> action (7,))."""
+def magnifying_policy(env, gain: float, scale: np.ndarray, gain_y: float | None = None):
+    """The residual above for ``env`` (a callable timestep -> action (7,)); ``gain_y``, if
+    given, replaces the gain along y (the trained policies' gains are uneven)."""
+    k_y = gain if gain_y is None else gain_y
     zero = np.zeros(7)
 
     def policy(timestep) -> np.ndarray:
         task = env.task
-        if gain == 0.0 or task.fsm.state != State.SEARCH_HOLE:
+        if (gain == 0.0 and k_y == 0.0) or task.fsm.state != State.SEARCH_HOLE:
             return zero
         q = env.physics.data.qpos[:7].copy()
         pos, _ = task.kinematics.fk(q)
         d = pos - task.fsm.contact_pos_m
-        twist = np.array([-gain * d[0], -gain * d[1], 0.0, 0.0, 0.0, 0.0])
+        twist = np.array([-gain * d[0], -k_y * d[1], 0.0, 0.0, 0.0, 0.0])
         dq = np.linalg.pinv(task.kinematics.jacobian(q)) @ twist
         return np.clip(dq / scale, -1.0, 1.0)
 
@@ -66,6 +70,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument(
+        "--gain-y", type=float, default=None, help="the gain along y (default: each --gains)"
+    )
+    parser.add_argument(
         "--overrides",
         nargs="*",
         default=[],
@@ -74,6 +81,8 @@ def main() -> None:
     args = parser.parse_args()
     if any(not 0.0 <= g < 1.0 for g in args.gains):
         parser.error("--gains must be in [0, 1): the magnification is 1 / (1 - k)")
+    if args.gain_y is not None and not 0.0 <= args.gain_y < 1.0:
+        parser.error("--gain-y must be in [0, 1)")
     cfg = compose_config(
         ["residual=joint_feedback", "uncertainty=position", f"seed={args.seed}", *args.overrides]
     )
@@ -81,7 +90,7 @@ def main() -> None:
     rows, holes = [], None
     for gain in args.gains:
         env = build_env(cfg)  # a fresh env per gain: the same hole sequence
-        policy = magnifying_policy(env, gain, scale)
+        policy = magnifying_policy(env, gain, scale, args.gain_y)
         outcomes = [
             run_episode(env, ep, args.seed, policy=policy).row for ep in range(args.episodes)
         ]
@@ -94,6 +103,7 @@ def main() -> None:
         rows.append(
             {
                 "gain": gain,
+                "gain_y": gain if args.gain_y is None else args.gain_y,
                 "magnification": 1.0 / (1.0 - gain),
                 "episodes": args.episodes,
                 "success_rate": float(table["success"].mean()),
@@ -102,8 +112,8 @@ def main() -> None:
             }
         )
         print(
-            f"[headroom] k={gain:.2f}: success {rows[-1]['success_rate']:.2f}, "
-            f"hole not found {not_found}/{args.episodes}",
+            f"[headroom] k={gain:.2f} (y {rows[-1]['gain_y']:.2f}): "
+            f"success {rows[-1]['success_rate']:.2f}, hole not found {not_found}/{args.episodes}",
             file=sys.stderr,
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
