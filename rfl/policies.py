@@ -74,7 +74,7 @@ class CheckpointPolicy:
         import torch
         from omegaconf import OmegaConf
 
-        from rfl.learn.observations import ObservationBuilder, privileged_dim
+        from rfl.learn.observations import ObservationBuilder, position_scale_m, privileged_dim
         from rfl.learn.rollout import make_model
 
         checkpoint = Path(path)
@@ -109,7 +109,7 @@ class CheckpointPolicy:
         self.builder = ObservationBuilder(
             cfg,
             run_cfg.observation.name,
-            float(run_cfg.observation.get("pos_scale_m", 1.0)),
+            position_scale_m(run_cfg),
             privileged=bool(privileged_dim(run_cfg)),
         )
         self._state = self.model.initial_state(1)

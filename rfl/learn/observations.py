@@ -110,6 +110,12 @@ def privileged_dim(cfg: DictConfig) -> int:
     return PRIVILEGED_DIM if bool(cfg.model.get("privileged_critic", False)) else 0
 
 
+def position_scale_m(cfg: DictConfig) -> float:
+    """``observation.pos_scale_m`` (m), 1.0 (metres) for configs that predate the key: the
+    one place that reads it for the builder and the checkpoint policy."""
+    return float(cfg.observation.get("pos_scale_m", 1.0))
+
+
 KINDS = ("proprio", "vision")
 """The observation kinds: contact/proprioceptive features (§V-C), or vision (§V-B)."""
 
@@ -180,7 +186,7 @@ class ObservationBuilder:
             raise ValueError(f"unknown observation kind '{kind}'; kinds: {', '.join(KINDS)}")
         self.kind = kind
         if pos_scale_m is None:
-            pos_scale_m = float(cfg.observation.get("pos_scale_m", 1.0))
+            pos_scale_m = position_scale_m(cfg)
         if not (math.isfinite(pos_scale_m) and pos_scale_m > 0.0):
             raise ConfigError(
                 "observation.pos_scale_m", f"must be a positive finite number, got {pos_scale_m!r}"

@@ -16,6 +16,7 @@ from rfl.learn.observations import (
     TORQUE_SCALE_NM,
     ObservationBuilder,
     euler_xyz,
+    position_scale_m,
 )
 from rfl.sim import build_env
 
@@ -146,6 +147,14 @@ def test_position_entries_are_divided_by_pos_scale_and_clipped(nominal):
         out[:, :3], np.clip(raw[:, :3] / 0.01, -POS_CLIP, POS_CLIP), rtol=1e-5
     )
     np.testing.assert_array_equal(out[:, 3:], raw[:, 3:])  # only the position is scaled
+
+
+def test_position_scale_is_read_from_the_config_and_is_metres_for_older_configs():
+    from omegaconf import OmegaConf
+
+    assert position_scale_m(compose_config(["observation.pos_scale_m=0.01"])) == 0.01
+    older = OmegaConf.create({"observation": {"name": "proprio"}})  # before the key existed
+    assert position_scale_m(older) == 1.0
 
 
 @pytest.mark.parametrize("scale", [0.0, -0.01, float("nan")])
