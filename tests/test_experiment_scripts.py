@@ -1,0 +1,29 @@
+"""Pure helpers of the scripts under ``experiments/`` (the scripts' runs are not tests)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_search_gain_recovers_a_known_uneven_feedback():
+    search_gain = _load("jf_learned_gain").search_gain
+    rng = np.random.default_rng(0)
+    d = rng.normal(0.0, 0.01, size=(2000, 2))  # m
+    dx = d * np.array([-0.7, -0.2]) + rng.normal(0.0, 1e-4, size=d.shape)
+    k, k_x, k_y = search_gain(np.hstack([d, dx]))
+    assert abs(k_x - 0.7) < 0.01 and abs(k_y - 0.2) < 0.01
+    assert 0.2 < k < 0.7  # the isotropic fit lies between the two axes
+    k0, *_ = search_gain(np.hstack([d, np.zeros_like(d)]))
+    assert k0 == 0.0
