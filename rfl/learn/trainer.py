@@ -44,11 +44,7 @@ from rfl.learn.rollout import EVAL, TRAIN, EpisodeData, EpisodeJob, EpisodePool,
 METRICS_COLUMNS = [*METRIC_COLUMNS, "episodes", "faults"]
 """``metrics.csv``: the columns that :mod:`rfl.analysis.results` reads, then the number of
 episodes behind each success rate and how many of them ended in a physics fault."""
-LEARNER_COLUMNS = [
-    "update",
-    "episode",
-    "learning_steps",
-    "actor_frozen",
+LEARNER_STATS = (
     "policy_loss",
     "value_loss",
     "entropy",
@@ -58,7 +54,10 @@ LEARNER_COLUMNS = [
     "std",
     "grad_norm",
     "epochs",
-]
+)
+"""The diagnostics of :func:`rfl.learn.ppo.ppo_update` (its ``train/<name>`` metrics) kept in
+``learner.csv``."""
+LEARNER_COLUMNS = ["update", "episode", "learning_steps", "actor_frozen", *LEARNER_STATS]
 """``learner.csv``: one row per PPO update, after it: its index, the training episodes and
 policy steps learnt from so far, whether only the critic learnt, and the update's
 diagnostics averaged over its minibatch steps (:func:`rfl.learn.ppo.ppo_update`; ``std`` is
@@ -434,6 +433,6 @@ class Trainer:
             "learning_steps": c.learning_steps,
             "actor_frozen": bool(frozen),
         }
-        for name in LEARNER_COLUMNS[4:]:
+        for name in LEARNER_STATS:
             row[name] = float(stats[f"train/{name}"])
         self.learner_rows.append(row)
