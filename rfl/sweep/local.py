@@ -70,9 +70,16 @@ class _Running:
     """The run had a checkpoint when the job started."""
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, a scheduler) arrived; stops the sweep like Ctrl-C."""
+
+
 def _terminated(signum: int, frame: object) -> None:
-    """SIGTERM (``kill``, ``timeout``, a scheduler) stops the sweep like Ctrl-C does."""
-    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+    raise SweepInterrupted(f"signal {signal.Signals(signum).name}")
+
+
+INTERRUPTED_EXIT = {"SIGINT": 130, "SIGTERM": 143}
+"""The shell's exit status for a process ended by that signal (128 + its number)."""
 
 
 def _signal_group(process: subprocess.Popen, sig: signal.Signals) -> None:
@@ -190,6 +197,18 @@ class RflLocalLauncher(Launcher):
                     seconds = time.monotonic() - item.start
                     progress.end(item.job, ok, seconds, reason, resumed=item.resumed)
                     status[item.job.index] = JobStatus.COMPLETED if ok else JobStatus.FAILED
+        except KeyboardInterrupt as stop:
+            # Ctrl-C or SIGTERM: stop the jobs and say how to go on, without a traceback.
+            self._stop(running)
+            name = "SIGTERM" if isinstance(stop, SweepInterrupted) else "SIGINT"
+            print(
+                f"[sweep] interrupted by {name}: stopped {len(running)} running jobs; "
+                "run the same command again to resume (finished jobs are skipped, "
+                "stopped ones go on from their checkpoints)",
+                file=sys.stderr,
+                flush=True,
+            )
+            raise SystemExit(INTERRUPTED_EXIT[name]) from None
         except BaseException:
             self._stop(running)
             raise
@@ -226,5 +245,3 @@ class RflLocalLauncher(Launcher):
                 _signal_group(item.process, signal.SIGKILL)
                 item.process.wait()
             item.log.close()
-        if running:
-            print(f"[sweep] interrupted: stopped {len(running)} running jobs", file=sys.stderr)

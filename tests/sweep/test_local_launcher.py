@@ -343,8 +343,10 @@ def test_sigterm_stops_the_sweep_and_every_process_of_its_running_jobs(tmp_path)
     assert len(started) == 4 and all(_alive(p) for p in started)
     sweep.send_signal(signal.SIGTERM)
     _, err = sweep.communicate(timeout=30)
-    assert sweep.returncode != 0
-    assert "interrupted: stopped 2 running jobs" in err
+    assert sweep.returncode == 143, err  # 128 + SIGTERM, as a shell reports it
+    assert "interrupted by SIGTERM: stopped 2 running jobs" in err
+    assert "run the same command again to resume" in err
+    assert "Traceback" not in err, err
     time.sleep(0.5)
     assert not [p for p in started if _alive(p)], "a job or its child outlived the sweep"
 
