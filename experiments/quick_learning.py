@@ -56,6 +56,12 @@ SETTINGS = [
         ("model.privileged_critic=true", "algo.lr=1e-3"),
         "-privileged-lr1e-3",
     ),
+    Setting(
+        "joint_feedback",
+        "position",
+        ("model.privileged_critic=true", "algo.lr=2e-3", "algo.lr_schedule=linear"),
+        "-privileged-lr2e-3-linear",
+    ),
     Setting("effort", "orientation"),
     Setting("hybrid", "both"),
 ]

@@ -177,6 +177,7 @@ class AlgoConfig:
     entropy_coef: float = 0.0
     value_coef: float = 0.5
     lr: float = 3e-4
+    lr_schedule: str = "constant"
     adam_eps: float = 1e-5
     max_grad_norm: float = 0.5
     epochs: int = 4

@@ -9,6 +9,7 @@ clip_epsilon: 0.2
 entropy_coef: 0.0
 value_coef: 0.5
 lr: 3.0e-4
+lr_schedule: constant     # or linear: lr falls to 0 over the run's training episodes
 adam_eps: 1.0e-5
 max_grad_norm: 0.5
 epochs: 4

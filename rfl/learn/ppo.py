@@ -114,6 +114,10 @@ def compute_gae(
 # ----------------------------------------------------------------------------------------
 
 
+LR_SCHEDULES = ("constant", "linear")
+"""The values of ``algo.lr_schedule`` (:meth:`PPOConfig.learning_rate`)."""
+
+
 @dataclass(frozen=True)
 class PPOConfig:
     """PPO hyperparameters. The paper gives none; these are the common defaults of
@@ -128,7 +132,13 @@ class PPOConfig:
         entropy_coef: entropy bonus, 0.0: with a state-independent log_std the bonus only
             inflates exploration noise, which in residual RL perturbs a working controller.
         value_coef: weight of the value loss in the shared-trunk loss, 0.5.
-        lr: Adam learning rate, 3e-4.
+        lr: Adam learning rate, 3e-4 (at the start of training).
+        lr_schedule: ``constant`` (the default), or ``linear``: the learning rate falls
+            linearly from ``lr`` at the first training episode to 0 at the last (by the
+            training episodes before each update, so a resumed run follows the same
+            schedule), as ``--use-linear-lr-decay`` in Kostrikov's pytorch PPO, the
+            implementation the paper used. Smaller late steps leave a final policy that
+            moves less between updates.
         adam_eps: Adam epsilon, 1e-5 (CleanRL / OpenAI baselines' PPO).
         max_grad_norm: global gradient-norm clip, 0.5.
         epochs: passes over the batch per update, 4: few, since on-policy data go stale.
@@ -150,6 +160,7 @@ class PPOConfig:
     entropy_coef: float = 0.0
     value_coef: float = 0.5
     lr: float = 3e-4
+    lr_schedule: str = "constant"
     adam_eps: float = 1e-5
     max_grad_norm: float = 0.5
     epochs: int = 4
@@ -177,15 +188,30 @@ class PPOConfig:
         for name in ("epochs", "num_minibatches"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise bad(name, "must be an integer >= 1")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise bad("lr_schedule", f"must be one of {', '.join(LR_SCHEDULES)}")
         if self.target_kl is not None and not self.target_kl > 0.0:
             raise bad("target_kl", "must be > 0 or None")
         if not isinstance(self.critic_warmup_episodes, int) or self.critic_warmup_episodes < 0:
             raise bad("critic_warmup_episodes", "must be an integer >= 0")
 
+    def learning_rate(self, progress: float) -> float:
+        """The learning rate of an update made at ``progress`` in [0, 1] (the fraction of
+        the run's training episodes finished before it)."""
+        if self.lr_schedule == "linear":
+            return self.lr * (1.0 - min(max(progress, 0.0), 1.0))
+        return self.lr
+
     def actor_frozen(self, episodes_finished: int) -> bool:
         """Whether an update after ``episodes_finished`` training episodes leaves the actor
         unchanged (critic warm-up)."""
         return episodes_finished < self.critic_warmup_episodes
+
+
+def set_learning_rate(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    """Set every parameter group's learning rate (before an update)."""
+    for group in optimizer.param_groups:
+        group["lr"] = lr
 
 
 def make_optimizer(model: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:

@@ -37,7 +37,14 @@ from omegaconf import DictConfig, OmegaConf
 
 from rfl.analysis.results import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
 from rfl.curriculum import make_curriculum
-from rfl.learn.ppo import PPOConfig, SequenceBatch, compute_gae, make_optimizer, ppo_update
+from rfl.learn.ppo import (
+    PPOConfig,
+    SequenceBatch,
+    compute_gae,
+    make_optimizer,
+    ppo_update,
+    set_learning_rate,
+)
 from rfl.learn.provenance import atomic_write_text, config_hash
 from rfl.learn.rollout import EVAL, TRAIN, EpisodeData, EpisodeJob, EpisodePool, make_model
 
@@ -57,9 +64,10 @@ LEARNER_STATS = (
 )
 """The diagnostics of :func:`rfl.learn.ppo.ppo_update` (its ``train/<name>`` metrics) kept in
 ``learner.csv``."""
-LEARNER_COLUMNS = ["update", "episode", "learning_steps", "actor_frozen", *LEARNER_STATS]
+LEARNER_COLUMNS = ["update", "episode", "learning_steps", "actor_frozen", "lr", *LEARNER_STATS]
 """``learner.csv``: one row per PPO update, after it: its index, the training episodes and
-policy steps learnt from so far, whether only the critic learnt, and the update's
+policy steps learnt from so far, whether only the critic learnt, its learning rate
+(``algo.lr_schedule``), and the update's
 diagnostics averaged over its minibatch steps (:func:`rfl.learn.ppo.ppo_update`; ``std`` is
 the actor's mean standard deviation in action units after the update, ``explained_variance``
 that of the rollout's values on the update's returns, before it)."""
@@ -414,7 +422,10 @@ class Trainer:
         if len(self._pending) < int(self.scale.episodes_per_update):
             return
         usable, self._pending = self._pending, []
-        frozen = self.ppo.actor_frozen(c.train_episodes - len(train))
+        before = c.train_episodes - len(train)
+        frozen = self.ppo.actor_frozen(before)
+        lr = self.ppo.learning_rate(before / int(self.scale.train_episodes))
+        set_learning_rate(self.optimizer, lr)
         batch = _batch(
             usable,
             self.ppo,
@@ -432,6 +443,7 @@ class Trainer:
             "episode": c.train_episodes,
             "learning_steps": c.learning_steps,
             "actor_frozen": bool(frozen),
+            "lr": lr,
         }
         for name in LEARNER_STATS:
             row[name] = float(stats[f"train/{name}"])

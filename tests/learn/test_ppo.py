@@ -126,6 +126,17 @@ def test_config_defaults_and_validation() -> None:
         PPOConfig(num_minibatches=0)
     with pytest.raises(ConfigError, match=r"algo\.target_kl"):
         PPOConfig(target_kl=-1.0)
+    with pytest.raises(ConfigError, match=r"algo\.lr_schedule"):
+        PPOConfig(lr_schedule="cosine")
+
+
+def test_learning_rate_schedules() -> None:
+    constant = PPOConfig(lr=1e-3)
+    assert [constant.learning_rate(p) for p in (0.0, 0.5, 1.0)] == [1e-3] * 3
+    linear = PPOConfig(lr=1e-3, lr_schedule="linear")
+    assert linear.learning_rate(0.0) == pytest.approx(1e-3)
+    assert linear.learning_rate(0.25) == pytest.approx(7.5e-4)
+    assert linear.learning_rate(1.0) == 0.0 and linear.learning_rate(1.5) == 0.0
 
 
 # ----------------------------------------------------------------------------------------

@@ -58,6 +58,7 @@ def test_same_seed_same_metrics_other_seed_differs(tmp_path):
     assert list(learner["update"]) == list(range(1, len(learner) + 1)) and len(learner) >= 2
     assert learner["actor_frozen"].iloc[0] and not learner["actor_frozen"].iloc[-1]
     assert learner[["approx_kl", "clip_fraction", "std"]].notna().all().all()
+    assert (learner["lr"] == 3e-4).all()  # algo.lr_schedule=constant
     provenance = json.loads((run / "provenance.json").read_text())
     assert provenance["seed"] == 1 and "torch" in provenance["packages"]
     assert set(provenance) >= {"git_commit", "git_dirty", "threads", "platform"}
@@ -76,8 +77,10 @@ def test_a_finished_run_is_skipped(tmp_path):
 
 @pytest.mark.slow
 def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp_path):
+    # With the linear schedule, whose learning rate the resumed run must derive from its
+    # counters.
     reference = tmp_path / "reference"
-    train(_cfg("scale.train_episodes=12"), reference, progress=False)
+    train(_cfg("scale.train_episodes=12", "algo.lr_schedule=linear"), reference, progress=False)
     killed = tmp_path / "killed"
     command = [
         sys.executable,
@@ -87,6 +90,7 @@ def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp
         "uncertainty=both",
         "scale=smoke",
         "scale.train_episodes=12",
+        "algo.lr_schedule=linear",
         f"hydra.run.dir={killed}",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl"}
@@ -115,6 +119,8 @@ def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp
     assert "resuming" in done.stderr
     pd.testing.assert_frame_equal(_metrics(killed), _metrics(reference))
     pd.testing.assert_frame_equal(_learner(killed), _learner(reference))
+    lr = _learner(reference)["lr"]
+    assert lr.iloc[0] == pytest.approx(3e-4) and lr.is_monotonic_decreasing and lr.iloc[-1] < 3e-4
     episodes = _metrics(killed).query("split == 'eval'")["episode"]
     assert episodes.is_unique  # no evaluation point lost or duplicated
 
