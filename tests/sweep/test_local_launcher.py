@@ -156,15 +156,17 @@ def test_a_sweep_survives_failed_jobs_skips_finished_ones_and_reruns_changed_one
     assert "(1 finished, 0 failed, 2 skipped)" in second.stderr
     assert "failed jobs: none" in (sweep / SUMMARY).read_text()
 
-    # 3. The same command once more: every job skipped, nothing written, exit 0, fast.
+    # 3. The same command once more: every job skipped, nothing written or started, exit 0.
     done1 = stamp(runs / "seed1" / "DONE")
-    third, seconds = run_sweep(sweep, "seed=0,1,2")
+    logs[1] = stamp(runs / "seed1" / "job.log")
+    third, _ = run_sweep(sweep, "seed=0,1,2")
     assert third.returncode == 0, (third.stdout + third.stderr)[-3000:]
     assert third.stderr.count("finished before (DONE); skipped") == 3
     assert "(0 finished, 0 failed, 3 skipped)" in third.stderr
     assert stamp(runs / "seed1" / "DONE") == done1
     assert all(stamp(runs / f"seed{s}" / "DONE") == before[s] for s in (0, 2))
-    assert seconds < 60  # no job ran: Hydra's start and the composition of 3 configs
+    # No job was even started (a started job appends its command line to its job.log).
+    assert all(stamp(runs / f"seed{s}" / "job.log") == logs[s] for s in (0, 1, 2))
 
     # 4. A changed value in the same run dir: the job reruns; the old run is kept aside.
     old_hash = before[0][0].strip()
