@@ -109,6 +109,8 @@ def main() -> None:
                 "DONE",
             ):
                 shutil.copy2(src / name, dst / name)
+            if (src / "learner.csv").exists():  # not in runs made before it existed
+                shutil.copy2(src / "learner.csv", dst / "learner.csv")
             metrics = pd.read_csv(src / "metrics.csv")
             evals = metrics[metrics["split"] == "eval"]
             rows.append(
