@@ -393,6 +393,7 @@ algo:
   entropy_coef: 0.0
   value_coef: 0.5
   lr: 0.0003
+  lr_schedule: constant
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
   epochs: 4
