@@ -39,14 +39,14 @@ them bit for bit. At that value a key is left out of the config hash, so that ad
 not mark every recorded run as changed; any other value changes the hash."""
 
 
-def _git(*args: str) -> str | None:
+def _git(*args: str, strip: bool = True) -> str | None:
     try:
         out = subprocess.run(
             ["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10, check=True
         )
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip()
+    return out.stdout.strip() if strip else out.stdout
 
 
 def config_hash(cfg: DictConfig) -> str:
@@ -77,9 +77,38 @@ def config_hash(cfg: DictConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+OUTPUT_DIRS = ("results/",)
+"""Tracked folders of outputs (tables, figures, the sweep configs Hydra rewrites as a sweep
+starts): a change there does not change what a run computes, so it does not make the tree
+dirty (it is still listed in ``git_changed_paths``)."""
+
+
+def changed_paths(porcelain: str) -> list[str]:
+    """The paths in ``git status --porcelain -z`` output: ``XY path`` entries separated by
+    NUL, a rename's entry followed by its old path (left out)."""
+    paths, entries = [], iter(porcelain.split("\0"))
+    for entry in entries:
+        if len(entry) < 4:
+            continue
+        paths.append(entry[3:])
+        if entry[0] in "RC":
+            next(entries, None)  # the rename's or copy's source
+    return paths
+
+
+def code_changed(paths: list[str]) -> bool:
+    """Whether any changed tracked path lies outside :data:`OUTPUT_DIRS`."""
+    return any(not path.startswith(OUTPUT_DIRS) for path in paths)
+
+
 def provenance(cfg: DictConfig) -> dict[str, Any]:
-    """Commit and dirty flag, package versions, seed, thread counts, platform."""
-    status = _git("status", "--porcelain", "--untracked-files=no")
+    """Commit and dirty flag, package versions, seed, thread counts, platform.
+
+    ``git_dirty`` is true when a tracked file outside :data:`OUTPUT_DIRS` has uncommitted
+    changes; ``git_changed_paths`` lists every changed tracked file (at most 50).
+    """
+    status = _git("status", "--porcelain", "-z", "--untracked-files=no", strip=False)
+    paths = changed_paths(status) if status is not None else []
     versions = {}
     for name in PACKAGES:
         try:
@@ -90,7 +119,8 @@ def provenance(cfg: DictConfig) -> dict[str, Any]:
 
     return {
         "git_commit": _git("rev-parse", "HEAD"),
-        "git_dirty": bool(status) if status is not None else None,
+        "git_dirty": code_changed(paths) if status is not None else None,
+        "git_changed_paths": paths[:50],
         "packages": versions,
         "python": sys.version.split()[0],
         "seed": int(cfg.seed),

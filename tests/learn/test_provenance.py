@@ -36,3 +36,35 @@ def test_the_seed_does_not_change_the_hash_and_a_learning_value_does():
     base = config_hash(compose_config(["seed=0"]))
     assert config_hash(compose_config(["seed=7"])) == base
     assert config_hash(compose_config(["seed=0", "algo.lr=0.001"])) != base
+
+
+def test_changed_paths_reads_porcelain_z_output_with_renames_and_spaces():
+    from rfl.learn.provenance import changed_paths
+
+    porcelain = " M results/a b.csv\0M  rfl/x.py\0R  new.py\0old.py\0?? ignored\0"
+    assert changed_paths(porcelain) == ["results/a b.csv", "rfl/x.py", "new.py", "ignored"]
+    assert changed_paths("") == []
+
+
+@pytest.mark.parametrize(
+    ("porcelain", "dirty"),
+    [
+        # Hydra rewrites a committed sweep's multirun.yaml as the sweep starts.
+        (" M results/sweeps/quick/fig5_contact/multirun.yaml\0", False),
+        (" M results/sweeps/quick/fig5_contact/multirun.yaml\0 M rfl/learn/ppo.py\0", True),
+        (" M experiments/quick_learning.py\0", True),
+        ("", False),
+    ],
+)
+def test_only_changes_outside_the_outputs_make_a_run_dirty(monkeypatch, porcelain, dirty):
+    import rfl.learn.provenance as prov
+
+    real_git = prov._git
+    monkeypatch.setattr(
+        prov,
+        "_git",
+        lambda *args, strip=True: porcelain if args[0] == "status" else real_git(*args),
+    )
+    record = prov.provenance(compose_config(["seed=3"]))
+    assert record["git_dirty"] is dirty
+    assert record["git_changed_paths"] == prov.changed_paths(porcelain)
