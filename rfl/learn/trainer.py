@@ -67,10 +67,10 @@ LEARNER_STATS = (
 LEARNER_COLUMNS = ["update", "episode", "learning_steps", "actor_frozen", "lr", *LEARNER_STATS]
 """``learner.csv``: one row per PPO update, after it: its index, the training episodes and
 policy steps learnt from so far, whether only the critic learnt, its learning rate
-(``algo.lr_schedule``), and the update's
-diagnostics averaged over its minibatch steps (:func:`rfl.learn.ppo.ppo_update`; ``std`` is
-the actor's mean standard deviation in action units after the update, ``explained_variance``
-that of the rollout's values on the update's returns, before it)."""
+(``algo.lr_schedule``), and the update's diagnostics averaged over its minibatch steps
+(:func:`rfl.learn.ppo.ppo_update`; ``std`` is the actor's mean standard deviation in action
+units after the update, ``explained_variance`` that of the rollout's values on the update's
+returns, before it)."""
 CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_EVERY = 500  # training episodes; also after every evaluation point
 DONE = DONE_FILE
