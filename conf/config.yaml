@@ -23,6 +23,8 @@ model:
   latent: 64          # vision: latent of the robot state
   vision_hidden: 256  # vision: the actor's and critic's fully connected layers
   init_log_std: -1.6  # initial action std e^-1.6 = 0.2 of the [-1, 1] action range
+  privileged_critic: false  # true: the critic also reads the hidden hole pose (not in the paper)
+  noise_hold_steps: 1  # exploration noise held this many policy steps (1: i.i.d., the usual PPO)
 
 hydra:
   run:

@@ -156,6 +156,9 @@ class ModelConfig:
         privileged_critic: the critic head also reads the hidden hole pose and the elapsed
             time (rfl/learn/observations.py, PRIVILEGED_DIM); the actor never does. Off:
             the paper's shared actor-critic.
+        noise_hold_steps: training episodes' exploration noise is drawn every this many
+            policy steps and held between (rfl/learn/models.py, HeldNoise); 1: a fresh draw
+            every step, the usual PPO.
     """
 
     hidden: int = 64
@@ -164,6 +167,7 @@ class ModelConfig:
     vision_hidden: int = 256
     init_log_std: float = -1.6
     privileged_critic: bool = False
+    noise_hold_steps: int = 1
 
 
 @dataclass
@@ -542,7 +546,7 @@ def _validate_learning(cfg: DictConfig) -> None:
     for key in ("critic_warmup_episodes", "workers"):
         if OmegaConf.select(cfg, f"scale.{key}") < 0:
             raise ConfigError(f"scale.{key}", f"must be >= 0, got {sc[key]}")
-    for key in ("hidden", "lstm_hidden", "latent", "vision_hidden"):
+    for key in ("hidden", "lstm_hidden", "latent", "vision_hidden", "noise_hold_steps"):
         if OmegaConf.select(cfg, f"model.{key}") < 1:
             raise ConfigError(f"model.{key}", "must be >= 1")
     from rfl.learn.ppo import PPOConfig

@@ -104,6 +104,40 @@ def sample_action(mean: Tensor, log_std: Tensor, generator: torch.Generator) -> 
     return mean + log_std.exp() * noise
 
 
+class HeldNoise:
+    """Exploration noise that is drawn every ``hold_steps`` policy steps and held between.
+
+    With ``hold_steps`` 1 (the default) every step draws afresh, exactly as
+    :func:`sample_action` (the same draws from the same generator). With more, the policy's
+    offset from its mean stays the same for ``hold_steps`` steps (``hold_steps`` x 25 ms), so
+    that exploration moves a residual such as a joint position offset for long enough to
+    change where the peg searches, rather than dithering about the controller's path. This
+    is generalized state-dependent exploration (gSDE, Raffin et al. 2022) with constant
+    features, resampled every ``hold_steps`` steps (stable-baselines3's
+    ``sde_sample_freq``); as there, PPO keeps each step's Gaussian log-probability.
+
+    Args:
+        hold_steps: policy steps a draw is held (>= 1; ``model.noise_hold_steps``).
+        generator: the episode's explicit RNG.
+    """
+
+    def __init__(self, hold_steps: int, generator: torch.Generator) -> None:
+        if hold_steps < 1:
+            raise ConfigError("model.noise_hold_steps", f"must be >= 1, got {hold_steps}")
+        self.hold_steps, self.generator = int(hold_steps), generator
+        self._steps = 0
+        self._noise: Tensor | None = None
+
+    def sample(self, mean: Tensor, log_std: Tensor) -> Tensor:
+        """The raw action of this step, (..., A): ``mean + exp(log_std) * noise``."""
+        if self._noise is None or self._steps % self.hold_steps == 0:
+            self._noise = torch.randn(
+                mean.shape, generator=self.generator, dtype=mean.dtype, device=mean.device
+            )
+        self._steps += 1
+        return mean + log_std.exp() * self._noise
+
+
 def log_prob(mean: Tensor, log_std: Tensor, action: Tensor) -> Tensor:
     """Log-density of ``action`` under the diagonal Gaussian, summed over the last dim.
 

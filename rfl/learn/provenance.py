@@ -33,6 +33,7 @@ NEUTRAL_ADDED_KEYS: dict[tuple[str, str], object] = {
     ("observation", "pos_scale_m"): 1.0,
     ("model", "privileged_critic"): False,
     ("algo", "lr_schedule"): "constant",
+    ("model", "noise_hold_steps"): 1,
 }
 """Keys added after results were recorded, with the value that reproduces the code before
 them bit for bit. At that value a key is left out of the config hash, so that adding it does

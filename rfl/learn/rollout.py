@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from rfl.learn.models import ActorCritic, log_prob, sample_action
+from rfl.learn.models import ActorCritic, HeldNoise, log_prob
 from rfl.learn.observations import ObservationBuilder
 
 TRAIN = "train"
@@ -151,6 +151,7 @@ class EpisodeRunner:
         env.random_state.seed(hole_seed)
         env.task.set_uncertainty(job.pos_std_m, job.ori_std_rad)
         generator = torch.Generator().manual_seed(noise_seed)
+        noise = HeldNoise(int(self.cfg.model.noise_hold_steps), generator)
         timestep, _ = env.reset_to_policy()
         self.builder.reset(env)
         state = self.model.initial_state(1)
@@ -165,7 +166,7 @@ class EpisodeRunner:
             elif job.split == EVAL:
                 raw = mean
             else:
-                raw = sample_action(mean, log_std, generator)
+                raw = noise.sample(mean, log_std)
             action = raw[0].numpy().astype(np.float64)
             if job.zero_policy:
                 action = zero

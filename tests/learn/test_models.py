@@ -13,6 +13,7 @@ from rfl.learn.models import (
     DEFAULT_INIT_LOG_STD,
     PIXELS_KEY,
     STATE_KEY,
+    HeldNoise,
     RecurrentActorCritic,
     VisionActorCritic,
     entropy,
@@ -183,6 +184,31 @@ def test_sample_and_log_prob() -> None:
     torch.testing.assert_close(big.std(0), torch.tensor([-1.0, 0.5]).exp(), atol=0.05, rtol=0)
 
 
+def test_held_noise_of_one_step_draws_as_sample_action_does() -> None:
+    means = [torch.full((1, 3), 0.1 * t) for t in range(5)]
+    log_std = torch.tensor([-1.6, -1.0, 0.0])
+    reference_gen, held = _gen(4), HeldNoise(1, _gen(4))
+    for mean in means:
+        assert torch.equal(held.sample(mean, log_std), sample_action(mean, log_std, reference_gen))
+
+
+def test_held_noise_keeps_its_draw_for_hold_steps_then_draws_anew() -> None:
+    log_std = torch.tensor([-1.0, 0.5])
+    held = HeldNoise(3, _gen(5))
+    means = [torch.full((1, 2), 0.2 * t) for t in range(7)]
+    offsets = [held.sample(mean, log_std) - mean for mean in means]
+    for block in (offsets[0:3], offsets[3:6]):
+        assert all(torch.allclose(o, block[0]) for o in block)
+    assert not torch.allclose(offsets[0], offsets[3])
+    assert not torch.allclose(offsets[3], offsets[6])
+    # Each draw is the same N(0, std^2) as a step's: the statistics of many held draws.
+    big = HeldNoise(2, _gen(6))
+    draws = torch.cat([big.sample(torch.zeros(1000, 2), log_std) for _ in range(20)][::2])
+    torch.testing.assert_close(draws.std(0), log_std.exp(), atol=0.05, rtol=0)
+    with pytest.raises(ConfigError, match=r"model\.noise_hold_steps"):
+        HeldNoise(0, _gen(0))
+
+
 def test_vision_model_shapes_and_sequences() -> None:
     torch.manual_seed(0)
     model = VisionActorCritic(state_dim=OBS_DIM, action_dim=ACTION_DIM)
@@ -260,3 +286,19 @@ def test_privileged_entries_must_leave_the_policy_some_inputs() -> None:
         RecurrentActorCritic(PRIVILEGED, ACTION_DIM, privileged_dim=PRIVILEGED)
     with pytest.raises(ConfigError, match=r"model\.privileged_critic"):
         VisionActorCritic(OBS_DIM, ACTION_DIM, privileged_dim=-1)
+
+
+def test_a_training_episode_holds_its_exploration_noise_for_noise_hold_steps():
+    """A fresh model's mean action is 0 (zero-initialised last layer), so a training
+    episode's raw actions are its noise: constant over blocks of ``noise_hold_steps``."""
+    from rfl.config import compose_config
+    from rfl.learn.rollout import EpisodeJob, EpisodeRunner
+
+    cfg = compose_config(["residual=hybrid", "uncertainty=both", "model.noise_hold_steps=4"])
+    result = EpisodeRunner(cfg).run(EpisodeJob("train", 0, 0, 0.015, 0.1))
+    actions = result.actions
+    assert result.policy_steps >= 8 and np.all(np.abs(actions) > 0)
+    for start in range(0, len(actions), 4):
+        block = actions[start : start + 4]
+        assert np.array_equal(block, np.broadcast_to(block[0], block.shape))
+    assert not np.array_equal(actions[0], actions[4])

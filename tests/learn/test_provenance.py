@@ -24,7 +24,12 @@ def test_a_key_added_at_its_neutral_value_keeps_the_hash_of_configs_recorded_bef
 
 @pytest.mark.parametrize(
     "override",
-    ["observation.pos_scale_m=0.01", "model.privileged_critic=true", "algo.lr_schedule=linear"],
+    [
+        "observation.pos_scale_m=0.01",
+        "model.privileged_critic=true",
+        "algo.lr_schedule=linear",
+        "model.noise_hold_steps=10",
+    ],
 )
 def test_a_key_added_at_another_value_changes_the_hash(override):
     plain = compose_config(["residual=hybrid"])
