@@ -17,6 +17,8 @@ Usage::
     python experiments/jf_exploration_noise.py --stds 0.2 0.37 0.6 --pos-std-mm 10 --episodes 60
     # -> results/learning_ablation/jf_exploration_noise_10mm.csv
     python experiments/jf_exploration_noise.py --pos-std-mm 16   # the eval difficulty
+    python experiments/jf_exploration_noise.py --pos-std-mm 16 --hold-steps 10
+    # -> ..._16mm_hold10.csv: each draw held for 10 policy steps (250 ms)
 
 ``0.2 = exp(-1.6)`` is the default initial std (``model.init_log_std=-1.6``), ``0.37`` is
 ``exp(-1.0)``. 10 mm is where the curriculum of the reference run spends its training
@@ -41,15 +43,23 @@ OUT_DIR = Path("results/learning_ablation")
 TCP_SITE = "panda/peg/tcp"
 
 
-def noisy_policy(env, std: float, rng: np.random.Generator, path: list[np.ndarray]):
-    """Zero-mean Gaussian actions (7,) of ``std``; logs the tcp's (x, y) in search_hole."""
+def noisy_policy(
+    env, std: float, rng: np.random.Generator, path: list[np.ndarray], hold_steps: int = 1
+):
+    """Zero-mean Gaussian actions (7,) of ``std``, each draw held for ``hold_steps`` policy
+    steps (``model.noise_hold_steps``); logs the tcp's (x, y) in search_hole."""
+    steps, noise = 0, np.zeros(7)
 
     def policy(timestep) -> np.ndarray:
+        nonlocal steps, noise
         if env.task.fsm.state == State.SEARCH_HOLE:
             path.append(env.physics.named.data.site_xpos[TCP_SITE][:2].copy())
         if std == 0.0:
             return np.zeros(7)
-        return np.clip(rng.normal(0.0, std, 7), -1.0, 1.0)
+        if steps % hold_steps == 0:
+            noise = rng.normal(0.0, std, 7)
+        steps += 1
+        return np.clip(noise, -1.0, 1.0)
 
     return policy
 
@@ -69,15 +79,24 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--hold-steps",
+        type=int,
+        default=1,
+        help="policy steps each noise draw is held (model.noise_hold_steps; 1: i.i.d.)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
-        help="default: results/learning_ablation/jf_exploration_noise_<pos>mm.csv",
+        help="default: results/learning_ablation/jf_exploration_noise_<pos>mm[_hold<N>].csv",
     )
     args = parser.parse_args()
     if any(s <= 0 for s in args.stds) or args.pos_std_mm < 0 or args.episodes < 1:
         parser.error("--stds must be > 0, --pos-std-mm >= 0 and --episodes >= 1")
+    if args.hold_steps < 1:
+        parser.error("--hold-steps must be >= 1")
     if args.out is None:
-        args.out = OUT_DIR / f"jf_exploration_noise_{args.pos_std_mm:g}mm.csv"
+        hold = f"_hold{args.hold_steps}" if args.hold_steps > 1 else ""
+        args.out = OUT_DIR / f"jf_exploration_noise_{args.pos_std_mm:g}mm{hold}.csv"
     cfg = compose_config(["residual=joint_feedback", "uncertainty=position", f"seed={args.seed}"])
     stds = [0.0, *args.stds]
     envs = {}
@@ -91,7 +110,8 @@ def main() -> None:
         for std, env in envs.items():
             path: list[np.ndarray] = []
             rng = np.random.default_rng([args.seed, ep])
-            row = run_episode(env, ep, args.seed, policy=noisy_policy(env, std, rng, path)).row
+            policy = noisy_policy(env, std, rng, path, args.hold_steps)
+            row = run_episode(env, ep, args.seed, policy=policy).row
             success[std][ep] = bool(row["success"])
             paths[std] = np.asarray(path).reshape(-1, 2)
         for std in stds:
@@ -101,6 +121,7 @@ def main() -> None:
     rows = [
         {
             "noise_std": std,
+            "hold_steps": args.hold_steps,
             "pos_std_mm": args.pos_std_mm,
             "episodes": args.episodes,
             "success": float(success[std].mean()),

@@ -27,3 +27,21 @@ def test_search_gain_recovers_a_known_uneven_feedback():
     assert 0.2 < k < 0.7  # the isotropic fit lies between the two axes
     k0, *_ = search_gain(np.hstack([d, np.zeros_like(d)]))
     assert k0 == 0.0
+
+
+def test_noisy_policy_holds_each_draw_and_draws_as_before_when_not_holding():
+    noisy_policy = _load("jf_exploration_noise").noisy_policy
+
+    from types import SimpleNamespace
+
+    idle = SimpleNamespace(task=SimpleNamespace(fsm=SimpleNamespace(state=None)))  # no search
+
+    def actions(hold: int) -> np.ndarray:
+        policy = noisy_policy(idle, 0.2, np.random.default_rng([0, 3]), [], hold)
+        return np.array([policy(None) for _ in range(6)])
+
+    iid, held = actions(1), actions(3)
+    reference = np.random.default_rng([0, 3])
+    assert np.array_equal(iid, np.clip(reference.normal(0.0, 0.2, (6, 7)), -1, 1))
+    assert np.array_equal(held[:3], np.broadcast_to(iid[0], (3, 7)))
+    assert np.array_equal(held[3:], np.broadcast_to(iid[1], (3, 7)))
