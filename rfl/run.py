@@ -65,6 +65,9 @@ def train(cfg: DictConfig, run_dir: Path, progress: bool = True):
         metrics = Trainer(cfg, run_dir, progress=progress).train()
         title = f"{cfg.residual.name}, uncertainty={cfg.uncertainty.name}, seed {cfg.seed}"
         plot_run(run_dir, title)
+        # The marker last: a run stopped before it (even while drawing its figure) is not
+        # finished, and its relaunch resumes from the final checkpoint and ends it.
+        atomic_write_text(done, config_hash(cfg) + "\n")
     return metrics
 
 

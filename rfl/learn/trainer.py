@@ -170,7 +170,8 @@ class Trainer:
 
     Args:
         cfg: the resolved root config of ``python -m rfl.run``.
-        run_dir: the run's directory (metrics, curriculum, checkpoint, marker).
+        run_dir: the run's directory (metrics, curriculum, checkpoint; the caller writes
+            the completion marker, :func:`rfl.run.train`, once the run's figure is drawn).
         progress: print a progress line per evaluation point to stderr.
     """
 
@@ -399,7 +400,6 @@ class Trainer:
                 c.final_eval_done = True
                 self._record_eval(results, trained_on=c.train_episodes)
                 self.save()
-            (self.run_dir / DONE).write_text(f"{self.hash}\n")
         finally:
             self.pool.close()
         return pd.DataFrame(self.rows, columns=METRICS_COLUMNS)

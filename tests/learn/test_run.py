@@ -76,6 +76,28 @@ def test_a_finished_run_is_skipped(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_completion_marker_comes_last_so_a_run_stopped_before_it_is_finished_on_relaunch(
+    tmp_path, monkeypatch
+):
+    import rfl.run
+
+    def stopped_while_drawing(run_dir, title):
+        raise KeyboardInterrupt("SIGTERM while drawing the learning curve")
+
+    run = tmp_path / "r"
+    monkeypatch.setattr(rfl.run, "plot_run", stopped_while_drawing)
+    with pytest.raises(KeyboardInterrupt):
+        train(_cfg(), run, progress=False)
+    assert (run / "checkpoint.pt").exists() and not (run / "DONE").exists()
+    before, learner = _metrics(run), _learner(run)
+    monkeypatch.undo()
+    train(_cfg(), run, progress=False)  # resumes from the final checkpoint: nothing to train
+    assert (run / "DONE").exists() and (run / "learning_curve.png").exists()
+    pd.testing.assert_frame_equal(_metrics(run), before)
+    pd.testing.assert_frame_equal(_learner(run), learner)
+
+
+@pytest.mark.slow
 def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp_path):
     # With the linear schedule, whose learning rate the resumed run must derive from its
     # counters.
