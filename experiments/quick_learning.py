@@ -65,8 +65,8 @@ SETTINGS = [
     Setting(
         "joint_feedback",
         "position",
-        ("model.privileged_critic=true", "algo.lr=1e-3", "model.noise_hold_steps=10"),
-        "-privileged-lr1e-3-hold10",
+        ("model.privileged_critic=true", "model.noise_hold_steps=10"),
+        "-privileged-hold10",
     ),
     Setting("effort", "orientation"),
     Setting("hybrid", "both"),
