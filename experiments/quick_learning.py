@@ -62,12 +62,6 @@ SETTINGS = [
         ("model.privileged_critic=true", "algo.lr=2e-3", "algo.lr_schedule=linear"),
         "-privileged-lr2e-3-linear",
     ),
-    Setting(
-        "joint_feedback",
-        "position",
-        ("model.privileged_critic=true", "model.noise_hold_steps=10"),
-        "-privileged-hold10",
-    ),
     Setting("effort", "orientation"),
     Setting("hybrid", "both"),
 ]
