@@ -385,6 +385,7 @@ model:
   vision_hidden: 256
   init_log_std: -1.6
   privileged_critic: false
+  noise_hold_steps: 1
 algo:
   name: ppo
   gamma: 0.99
