@@ -100,8 +100,12 @@ def sample_action(mean: Tensor, log_std: Tensor, generator: torch.Generator) -> 
     Returns:
         (..., A), the raw sample; the env clips it to [-1, 1]. Store this raw sample.
     """
-    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
-    return mean + log_std.exp() * noise
+    return mean + log_std.exp() * standard_noise(mean, generator)
+
+
+def standard_noise(like: Tensor, generator: torch.Generator) -> Tensor:
+    """``N(0, 1)`` draws of ``like``'s shape, dtype and device from ``generator``."""
+    return torch.randn(like.shape, generator=generator, dtype=like.dtype, device=like.device)
 
 
 class HeldNoise:
@@ -115,6 +119,8 @@ class HeldNoise:
     is generalized state-dependent exploration (gSDE, Raffin et al. 2022) with constant
     features, resampled every ``hold_steps`` steps (stable-baselines3's
     ``sde_sample_freq``); as there, PPO keeps each step's Gaussian log-probability.
+    Measured on (joint_feedback, position), 10 steps did not help: the training curricula
+    fell (``results/learning_ablation/README.md``).
 
     Args:
         hold_steps: policy steps a draw is held (>= 1; ``model.noise_hold_steps``).
@@ -131,9 +137,7 @@ class HeldNoise:
     def sample(self, mean: Tensor, log_std: Tensor) -> Tensor:
         """The raw action of this step, (..., A): ``mean + exp(log_std) * noise``."""
         if self._noise is None or self._steps % self.hold_steps == 0:
-            self._noise = torch.randn(
-                mean.shape, generator=self.generator, dtype=mean.dtype, device=mean.device
-            )
+            self._noise = standard_noise(mean, self.generator)
         self._steps += 1
         return mean + log_std.exp() * self._noise
 
