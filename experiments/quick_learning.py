@@ -62,6 +62,12 @@ SETTINGS = [
         ("model.privileged_critic=true", "algo.lr=2e-3", "algo.lr_schedule=linear"),
         "-privileged-lr2e-3-linear",
     ),
+    Setting(
+        "joint_feedback",
+        "position",
+        ("model.privileged_critic=true", "algo.lr=1e-3", "observation.pos_scale_m=0.01"),
+        "-privileged-lr1e-3-pos0.01",
+    ),
     Setting("effort", "orientation"),
     Setting("hybrid", "both"),
 ]

@@ -1,7 +1,0 @@
-- residual=joint_feedback
-- uncertainty=position
-- scale=quick
-- seed=0
-- model.privileged_critic=true
-- algo.lr=1e-3
-- observation.pos_scale_m=0.01
