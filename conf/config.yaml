@@ -4,7 +4,7 @@ defaults:
   - world: default
   - fsm: default
   - uncertainty: both
-  - controller: impedance
+  - controller: adaptive   # the paper's black box (Johannsmeier et al. 2019); impedance: the fixed law
   - curriculum: adaptive
   - residual: hybrid
   - observation: proprio

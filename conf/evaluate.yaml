@@ -5,7 +5,7 @@ defaults:
   - world: default
   - fsm: default
   - uncertainty: both
-  - controller: impedance
+  - controller: adaptive   # the paper's black box; impedance: the fixed law
   - curriculum: adaptive
   - residual: none
   - policy: zero
