@@ -181,13 +181,15 @@ class AlgoConfig:
     entropy_coef: float = 0.0
     value_coef: float = 0.5
     lr: float = 3e-4
-    lr_schedule: str = "constant"
+    lr_schedule: str = "linear"
     adam_eps: float = 1e-5
     max_grad_norm: float = 0.5
-    epochs: int = 4
-    num_minibatches: int = 4
+    epochs: int = 10
+    num_minibatches: int = 32
     normalize_advantages: bool = True
     target_kl: float | None = None
+    normalize_observations: bool = True
+    normalize_returns: bool = True
 
 
 @dataclass
