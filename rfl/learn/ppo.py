@@ -167,6 +167,8 @@ class PPOConfig:
     num_minibatches: int = 4
     normalize_advantages: bool = True
     target_kl: float | None = None
+    normalize_observations: bool = True
+    normalize_returns: bool = True
     critic_warmup_episodes: int = 50
 
     def __post_init__(self) -> None:
