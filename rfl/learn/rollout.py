@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
+import signal
 import traceback
 from dataclasses import dataclass, field
 
@@ -99,6 +100,7 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
     torch.manual_seed(int(cfg.seed))  # parameter initialisation only
     m = cfg.model
     privileged = privileged_dim(cfg)  # the critic-only tail of the state vector
+    normalize = bool(OmegaConf.select(cfg, "algo.normalize_observations", default=False))
     if cfg.observation.name == "vision":
         size = int(cfg.world.camera_size_px)
         return VisionActorCritic(
@@ -109,6 +111,7 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
             hidden=m.vision_hidden,
             init_log_std=m.init_log_std,
             privileged_dim=privileged,
+            normalize_observations=normalize,
         )
     return RecurrentActorCritic(
         STATE_DIM + privileged,
@@ -117,6 +120,7 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
         lstm_hidden=m.lstm_hidden,
         init_log_std=m.init_log_std,
         privileged_dim=privileged,
+        normalize_observations=normalize,
     )
 
 
@@ -216,11 +220,23 @@ class EpisodeRunner:
 
 
 def _worker(cfg_yaml: str, conn) -> None:
+    """An episode worker process: runs the jobs its parent sends until ``None`` or EOF.
+
+    It ignores SIGTERM, SIGINT and SIGUSR2: Slurm (on requeue, preemption, time limit) and a
+    terminal (Ctrl-C) signal every process of a job, and the parent decides what a signal
+    means (checkpoint, requeue, stop). It ends quietly when its parent is gone (EOF on the
+    pipe, or a broken pipe when it sends).
+    """
+    for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGUSR2):
+        signal.signal(signum, signal.SIG_IGN)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     cfg = OmegaConf.create(cfg_yaml)
     runner = EpisodeRunner(cfg)
     while True:
-        message = conn.recv()
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):  # the parent closed the pipe or died
+            return
         if message is None:
             return
         kind, payload = message
@@ -228,8 +244,14 @@ def _worker(cfg_yaml: str, conn) -> None:
             if kind == "weights":
                 runner.load_weights(payload)
                 continue
-            conn.send(("ok", runner.run(payload)))
+            reply = ("ok", runner.run(payload))
         except Exception:  # reported to the learner, which raises
+            reply = ("error", traceback.format_exc())
+        try:
+            conn.send(reply)
+        except OSError:  # BrokenPipeError, ConnectionResetError: the parent died
+            return
+        except Exception:  # the result could not be pickled: reported to the learner
             conn.send(("error", traceback.format_exc()))
 
 
