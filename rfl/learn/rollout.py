@@ -100,7 +100,6 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
     torch.manual_seed(int(cfg.seed))  # parameter initialisation only
     m = cfg.model
     privileged = privileged_dim(cfg)  # the critic-only tail of the state vector
-    normalize = bool(OmegaConf.select(cfg, "algo.normalize_observations", default=False))
     if cfg.observation.name == "vision":
         size = int(cfg.world.camera_size_px)
         return VisionActorCritic(
@@ -111,7 +110,6 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
             hidden=m.vision_hidden,
             init_log_std=m.init_log_std,
             privileged_dim=privileged,
-            normalize_observations=normalize,
         )
     return RecurrentActorCritic(
         STATE_DIM + privileged,
@@ -120,7 +118,6 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
         lstm_hidden=m.lstm_hidden,
         init_log_std=m.init_log_std,
         privileged_dim=privileged,
-        normalize_observations=normalize,
     )
 
 
