@@ -1,4 +1,4 @@
-"""The three contact measurements of the README (issue: contact parameters)."""
+"""The contact measurements of docs/world.md ("Contact parameters and measurements")."""
 
 from __future__ import annotations
 
