@@ -4,7 +4,7 @@ MuJoCo's soft contacts let geoms overlap by an amount set by ``solref`` (time co
 damping ratio of the contact spring) and ``solimp`` (the impedance curve). The defaults
 (solref 0.02 s) let a 20 N push sink the peg millimetres into the bore wall, which at a
 0.4 mm clearance is the difference between "inserts" and "jams". The values here were
-tuned and are measured by ``tests/sim/test_contact.py`` (numbers in the README):
+tuned and are measured by ``tests/sim/test_contact.py`` (numbers in docs/world.md):
 
 - ``SOLREF``: 4 ms time constant (twice the 1 ms timestep, MuJoCo's stability bound is
   2 timesteps), critically damped;

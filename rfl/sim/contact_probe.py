@@ -9,7 +9,7 @@ controller. A sideways force can press the peg against the bore wall while it sl
 Penetration is MuJoCo's contact distance (negative when geoms overlap); the worst one over
 the run is reported.
 
-Run ``python -m rfl.sim.contact_probe`` to print the three measurements of the README.
+Run ``python -m rfl.sim.contact_probe`` to print the three measurements of docs/world.md.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def press(
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Print the three contact measurements reported in the README."""
+    """Print the three contact measurements reported in docs/world.md."""
     from rfl.config import compose_config
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
