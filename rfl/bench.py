@@ -262,6 +262,14 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     }
 
 
+@bench("breakdown")
+def bench_breakdown(cfg: DictConfig) -> dict[str, float]:
+    """Shares of a training run's wall time (:mod:`rfl.benchmarks.breakdown`)."""
+    from rfl.benchmarks.breakdown import breakdown
+
+    return breakdown(cfg)
+
+
 def _header() -> dict[str, object]:
     return {
         "python": sys.version.split()[0],
