@@ -28,6 +28,7 @@ from rfl.residual import NonFiniteActionError, ResidualCommand, make_residual
 from rfl.sim import loop
 from rfl.sim.libmujoco import addresses
 from rfl.sim.panda import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
+from rfl.sim.prefix import PrefixCache
 from rfl.sim.task import HOME_Q_RAD, PegInHoleTask
 
 
@@ -106,6 +107,8 @@ class InsertionTask(PegInHoleTask):
         for entity in (self.panda, self.peg):
             for observable in entity.observables.as_dict().values():
                 observable.enabled = False
+        # The free-space prefix, restored where that is exact (rfl.sim.prefix).
+        self.prefix_cache = PrefixCache(self)
 
     # ---- composer hooks -------------------------------------------------------------------
 
@@ -282,16 +285,22 @@ class InsertionEnvironment(composer.Environment):
     ``step`` advances one control step (25 ms). :meth:`reset_to_policy` and
     :meth:`step_to_policy` are the policy's view: they step the controller alone through
     the states in which the policy does not act, so every call is one policy step.
+    :meth:`reset_to_policy` restores the cached end of ``move_to_preinsert`` where that gives
+    the same episode bit for bit (:mod:`rfl.sim.prefix`); ``reset`` and ``step`` always
+    simulate.
     """
 
     def reset_to_policy(self):
         """Reset, then run the controller alone until the policy's first state (or the end).
 
         Returns:
-            (timestep, control steps taken).
+            (timestep, control steps taken, the restored prefix's included).
         """
         timestep = self.reset()
-        return self._advance(timestep, 0.0)
+        cache = self._task.prefix_cache
+        steps = cache.restore(self)
+        recorder = None if steps else cache.recorder(self)
+        return self._advance(timestep, 0.0, steps=steps, recorder=recorder)
 
     def step_to_policy(self, action):
         """Apply ``action`` for one control step, then run to the policy's next state.
@@ -302,12 +311,14 @@ class InsertionEnvironment(composer.Environment):
         timestep = self.step(action)
         return self._advance(timestep, timestep.reward or 0.0, steps=1)
 
-    def _advance(self, timestep, reward: float, steps: int = 0):
+    def _advance(self, timestep, reward: float, steps: int = 0, recorder=None):
         zero = np.zeros(self.action_spec().shape)
         while not timestep.last() and not self._task.policy_active:
             timestep = self.step(zero)
             reward += timestep.reward or 0.0
             steps += 1
+            if recorder is not None:
+                recorder.after_step(timestep, steps)
         return timestep._replace(reward=reward), steps
 
     def _substep(self, action) -> None:
