@@ -49,7 +49,7 @@ def _curves(std_factor: float) -> FigureSpec:
         )
 
     def draw(args: argparse.Namespace, summary: pd.DataFrame) -> Figure:
-        title = f"mean over seeds, error bars {std_factor:g} std"
+        title = f"mean, error bars {std_factor:g} std"
         return figures.draw_curves(summary, shaded=False, split=args.split, title=title)
 
     return FigureSpec(summarize, draw)
@@ -67,7 +67,7 @@ def _iqm_summary(args: argparse.Namespace, metrics: pd.DataFrame, _: object) -> 
 
 
 def _iqm_draw(args: argparse.Namespace, summary: pd.DataFrame) -> Figure:
-    title = "IQM over seeds, 95% stratified bootstrap CI"
+    title = "IQM, 95% stratified bootstrap CI"
     return figures.draw_curves(summary, shaded=True, split=args.split, title=title)
 
 

@@ -26,10 +26,55 @@ from matplotlib.figure import Figure
 
 from rfl.analysis import results
 
-PANEL_SIZE_IN = (4.0, 3.2)
+PANEL_SIZE_IN = (4.8, 3.8)
 """Width and height of one panel, inches."""
 
-DPI = 150
+DPI = 200
+"""Resolution of the PNG files (a panel is 960 x 760 pixels); the PDF is vector."""
+
+VARIANT_NAMES: dict[str, str] = {
+    "effort": "joint effort action",
+    "wrench": "end-effector wrench",
+    "joint_feedback": "joint position feedback",
+    "pose_feedback": "end-effector pose feedback",
+    "hybrid": "joint space hybrid",
+    "scratch": "learning from scratch",
+    "hybrid_fixed": "joint space hybrid (without curriculum)",
+    "effort_b0": "joint effort action, b = 0",
+    "effort_b10": "joint effort action, b = 10",
+    "effort_b100": "joint effort action, b = 100",
+    "effort_strict": "joint effort action, strict",
+    "joint_feedback_preinsert": "joint position feedback",
+}
+"""The paper's names of the variants (Fig. 3 and Fig. 5 legends); others keep their name."""
+
+VARIANT_STYLES: dict[str, tuple[str, str]] = {
+    "effort": ("#1f77b4", "o"),
+    "wrench": ("#ff7f0e", "s"),
+    "joint_feedback": ("#2ca02c", "^"),
+    "pose_feedback": ("#d62728", "v"),
+    "hybrid": ("#9467bd", "D"),
+    "scratch": ("#000000", "X"),
+    "hybrid_fixed": ("#8c564b", "P"),
+    "effort_b0": ("#1f77b4", "o"),
+    "effort_b10": ("#17becf", "s"),
+    "effort_b100": ("#bcbd22", "^"),
+    "effort_strict": ("#ff7f0e", "v"),
+    "joint_feedback_preinsert": ("#2ca02c", "D"),
+}
+"""A colour and marker per variant, the same in every figure: tab10 colours without its pink
+and grey (hard to tell from its purple and brown: CIELAB distance 28), black instead, so that
+any two curves of Fig. 5 or Fig. 3 are at least 38 apart, and a different marker for each."""
+OTHER_STYLES: tuple[tuple[str, str], ...] = (
+    ("#e377c2", "<"),
+    ("#7f7f7f", ">"),
+    ("#17becf", "h"),
+    ("#bcbd22", "*"),
+    ("#1f77b4", "p"),
+    ("#ff7f0e", "d"),
+)
+FINAL_MARKER = "*"
+"""The final evaluation's point (a separate marker, not a point of the curve)."""
 
 UNCERTAINTY_TITLES: dict[str, str] = {
     "position": "position uncertainty",
@@ -52,13 +97,44 @@ def new_figure(n_panels: int, *, sharey: bool = True) -> tuple[Figure, list[Axes
     return fig, list(axes)
 
 
+def variant_label(variant: str) -> str:
+    """The paper's name of ``variant`` (:data:`VARIANT_NAMES`), else the name itself."""
+    return VARIANT_NAMES.get(variant, variant)
+
+
+def variant_order(variants: Sequence[str]) -> list[str]:
+    """The variants in the paper's order (that of :data:`VARIANT_NAMES`), others after."""
+    known = list(VARIANT_NAMES)
+    return sorted(set(variants), key=lambda v: (known.index(v) if v in known else len(known), v))
+
+
+def variant_styles(variants: Sequence[str]) -> dict[str, tuple[str, str]]:
+    """A fixed (colour, marker) per variant, the same in every panel and figure: the paper's
+    variants have their own (:data:`VARIANT_STYLES`), others take :data:`OTHER_STYLES` in
+    name order."""
+    others = iter(OTHER_STYLES * 10)
+    return {
+        v: VARIANT_STYLES[v] if v in VARIANT_STYLES else next(others) for v in sorted(set(variants))
+    }
+
+
 def variant_colors(variants: Sequence[str]) -> dict[str, str]:
-    """A fixed colour per variant (sorted names, tab10), the same in every panel."""
-    return {v: f"C{i % 10}" for i, v in enumerate(sorted(set(variants)))}
+    """The colour of :func:`variant_styles` per variant."""
+    return {v: color for v, (color, _) in variant_styles(variants).items()}
+
+
+def seed_count_text(n_seeds: Sequence[int]) -> str:
+    """``"5 seeds"``, or ``"3-5 seeds"`` when curves have different counts."""
+    counts = sorted({int(n) for n in n_seeds})
+    if not counts:
+        return "no seeds"
+    span = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    return f"{span} seed{'s' if counts[-1] != 1 else ''}"
 
 
 def save(fig: Figure, path_stem: str | Path) -> list[Path]:
-    """Write ``<path_stem>.png`` and ``<path_stem>.pdf`` (parents created); return both paths."""
+    """Write ``<path_stem>.png`` (:data:`DPI`) and ``<path_stem>.pdf`` (parents created);
+    return both paths."""
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")]
@@ -82,29 +158,85 @@ def draw_curves(
     """Draw :func:`results.summarize_curves` rows: a panel per uncertainty, a line per variant.
 
     ``shaded`` fills ``[lower, upper]``; otherwise draws error bars. A variant with one
-    seed gets a plain line.
+    seed gets a plain line. Each variant has its paper name, colour and marker
+    (:func:`variant_styles`); its final evaluation (rows with ``final``) is a star of its
+    colour at its episode, not joined to the curve. The title ends with the seed count.
     """
     uncs = results.uncertainty_order(summary["uncertainty"])
-    colors = variant_colors(list(summary["variant"]))
+    styles = variant_styles(list(summary["variant"]))
+    final = summary["final"].astype(bool) if "final" in summary else summary["episode"] < 0
     fig, axes = new_figure(len(uncs))
     for i, (ax, unc) in enumerate(zip(axes, uncs, strict=True)):
         panel = summary[summary["uncertainty"] == unc]
-        for variant in sorted(panel["variant"].unique()):
-            c = panel[panel["variant"] == variant].sort_values("episode")
+        for variant in variant_order(panel["variant"].unique()):
+            rows = panel[panel["variant"] == variant]
+            color, marker = styles[variant]
+            label = variant_label(variant)
+            c = rows[~final.loc[rows.index]].sort_values("episode")
             x, y = c["episode"].to_numpy(), c["center"].to_numpy()
-            color = colors[variant]
-            if int(c["n_seeds"].iloc[0]) < 2:
-                ax.plot(x, y, "o-", ms=3, color=color, label=f"{variant} (1 seed)")
+            fmt = f"{marker}-"
+            if c.empty:
+                pass
+            elif int(c["n_seeds"].iloc[0]) < 2:
+                ax.plot(x, y, fmt, ms=4, color=color, label=f"{label} (1 seed)")
             elif shaded:
-                ax.plot(x, y, "o-", ms=3, color=color, label=variant)
-                ax.fill_between(x, c["lower"], c["upper"], color=color, alpha=0.25, lw=0)
+                ax.plot(x, y, fmt, ms=4, color=color, label=label)
+                ax.fill_between(x, c["lower"], c["upper"], color=color, alpha=0.2, lw=0)
             else:
                 yerr = np.vstack([y - c["lower"].to_numpy(), c["upper"].to_numpy() - y])
-                ax.errorbar(x, y, yerr=yerr, fmt="o-", ms=3, capsize=2, color=color, label=variant)
+                ax.errorbar(x, y, yerr=yerr, fmt=fmt, ms=4, capsize=2, color=color, label=label)
+            _draw_final(ax, rows[final.loc[rows.index]], color)
         _style_curve_axes(ax, unc, split, first=i == 0)
-    axes[0].legend(fontsize="small", loc="best")
-    fig.suptitle(title, fontsize="medium")
+    handles, labels = _legend_entries(axes)
+    if final.any():
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], ls="none", marker=FINAL_MARKER, ms=10, color="0.3"))
+        labels.append("final evaluation (final policy)")
+    _figure_legend(fig, axes, handles, labels)
+    seeds = seed_count_text(summary["n_seeds"])
+    fig.suptitle(f"{title} ({seeds})" if title else seeds, fontsize="medium")
     return fig
+
+
+def _figure_legend(fig: Figure, axes: Sequence[Axes], handles: list, labels: list[str]) -> None:
+    """One legend under the panels: 2 columns for one panel, 3 for two, 4 for more."""
+    ncols = {1: 2, 2: 3}.get(len(axes), 4)
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncols=min(ncols, len(labels)),
+        fontsize="x-small" if len(axes) == 1 else "small",
+    )
+
+
+def _legend_entries(axes: Sequence[Axes]) -> tuple[list, list[str]]:
+    """Every panel's labelled artists, each label once, in drawing order."""
+    handles, labels = [], []
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            if label not in labels:
+                handles.append(handle)
+                labels.append(label)
+    return handles, labels
+
+
+def _draw_final(ax: Axes, rows: pd.DataFrame, color: str) -> None:
+    """The final evaluation: a star with its error bar, apart from the curve."""
+    for row in rows.itertuples(index=False):
+        yerr = [[row.center - row.lower], [row.upper - row.center]]
+        ax.errorbar(
+            [row.episode],
+            [row.center],
+            yerr=yerr,
+            fmt=FINAL_MARKER,
+            ms=10,
+            mec="black",
+            mew=0.5,
+            capsize=3,
+            color=color,
+        )
 
 
 def learning_curves(
@@ -130,7 +262,7 @@ def learning_curves(
     summary = results.summarize_curves(
         metrics, statistic="mean", split=split, std_factor=std_factor, bin_episodes=bin_episodes
     )
-    title = title or f"mean over seeds, error bars {std_factor:g} std"
+    title = title or f"mean, error bars {std_factor:g} std"
     return draw_curves(summary, shaded=False, split=split, title=title)
 
 
@@ -162,7 +294,7 @@ def iqm_curves(
         rng=rng,
         bin_episodes=bin_episodes,
     )
-    title = title or f"IQM over seeds, {confidence:.0%} stratified bootstrap CI"
+    title = title or f"IQM, {confidence:.0%} stratified bootstrap CI"
     return draw_curves(summary, shaded=True, split=split, title=title)
 
 
@@ -204,22 +336,33 @@ def draw_curriculum(summary: pd.DataFrame, *, title: str = "") -> Figure:
     panels = curriculum_panels(summary) or [
         (u, "pos_std") for u in results.uncertainty_order(summary["uncertainty"])
     ]
-    colors = variant_colors(list(summary["variant"]))
+    styles = variant_styles(list(summary["variant"]))
     fig, axes = new_figure(len(panels), sharey=False)
     for ax, (unc, q) in zip(axes, panels, strict=True):
         panel = summary[(summary["uncertainty"] == unc) & (summary["quantity"] == q)]
-        for variant in sorted(panel["variant"].unique()):
+        for variant in variant_order(panel["variant"].unique()):
             c = panel[panel["variant"] == variant].sort_values("episode")
-            x, color = c["episode"].to_numpy(), colors[variant]
-            ax.plot(x, c["center"], color=color, label=variant)
+            x, (color, marker) = c["episode"].to_numpy(), styles[variant]
+            every = max(1, len(x) // 12)  # a few markers: the line stays readable
+            ax.plot(
+                x,
+                c["center"],
+                color=color,
+                marker=marker,
+                ms=4,
+                markevery=every,
+                label=variant_label(variant),
+            )
             if int(c["n_histories"].iloc[0]) > 1:
-                ax.fill_between(x, c["lower"], c["upper"], color=color, alpha=0.25, lw=0)
+                ax.fill_between(x, c["lower"], c["upper"], color=color, alpha=0.2, lw=0)
         ax.set_title(UNCERTAINTY_TITLES.get(unc, unc))
         ax.set_xlabel("training episodes")
         ax.set_ylabel(QUANTITY_LABELS[q])
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize="small", loc="best")
-    fig.suptitle(title, fontsize="medium")
+    handles, labels = _legend_entries(axes)
+    _figure_legend(fig, axes, handles, labels)
+    seeds = seed_count_text(summary["n_seeds"]) if "n_seeds" in summary else ""
+    fig.suptitle(f"{title} ({seeds})" if seeds else title, fontsize="medium")
     return fig
 
 
@@ -243,13 +386,25 @@ def protocol_figure(summary: pd.DataFrame) -> Figure:
         ax.grid(alpha=0.3)
     ax_success.set_ylim(-0.02, 1.02)
     final = summary[summary["quantity"] == "final_eval_success"]
-    title = "hardware protocol in simulation, bands 0.5 std"
+    seeds = seed_count_text(summary["n_seeds"].dropna())
+    title = f"hardware protocol in simulation, bands 0.5 std ({seeds})"
     if not final.empty:
         row = final.iloc[0]
-        seeds = int(row["n_seeds"])
+        ax_success.plot(
+            [row["episode"]],
+            [row["center"]],
+            ls="none",
+            marker=FINAL_MARKER,
+            ms=12,
+            mec="black",
+            mew=0.5,
+            color="C1",
+            label="final evaluation (final policy)",
+        )
+        ax_success.legend(fontsize="small", loc="best")
         title += (
             f"\nfinal evaluation success {row['center']:.2f} "
-            f"({seeds} seed{'s' if seeds != 1 else ''}; the paper, on the robot: 0.92)"
+            f"({seed_count_text([row['n_seeds']])}; the paper, on the robot: 0.92)"
         )
     fig.suptitle(title, fontsize="medium")
     return fig

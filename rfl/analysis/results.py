@@ -98,7 +98,8 @@ IssueKind = Literal[
 
 ALLOW_FLAGS: dict[str, str] = {
     "duplicates": "the same variant, uncertainty and seed in more than one run (kept as is)",
-    "missing_seeds": "gaps in a seed range 0..n, or seed sets that differ between groups",
+    "missing_seeds": "gaps in a seed range 0..n, seed sets that differ between groups, or "
+    "runs the sweep was launched for that are absent",
     "mixed_commits": "runs made from different git commits",
     "dirty": "runs made from a git tree with uncommitted changes",
     "mixed_versions": "runs made with different package versions",
@@ -181,12 +182,50 @@ def _read_csv(path: Path, columns: Sequence[str]) -> pd.DataFrame:
     return df
 
 
+NUMERIC_COLUMNS: tuple[str, ...] = (
+    "seed",
+    "episode",
+    "learning_steps",
+    "env_steps",
+    "success_rate",
+    "pos_std",
+    "ori_std",
+    "wall_s",
+)
+"""Columns of :data:`METRIC_COLUMNS` that hold a number in every row."""
+
+
+def check_numeric(df: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """``df`` with :data:`NUMERIC_COLUMNS` as numbers; a success rate must lie in [0, 1].
+
+    Raises:
+        ResultsError: naming the file, the line and the column of the first bad cell.
+    """
+    df = df.copy()
+    for col in NUMERIC_COLUMNS:
+        if col not in df.columns:
+            continue
+        values = pd.to_numeric(df[col], errors="coerce")
+        bad = values.isna() | ~np.isfinite(values.astype(float))
+        if col == "success_rate":
+            bad |= (values < 0) | (values > 1)
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            want = "a number in [0, 1]" if col == "success_rate" else "a finite number"
+            cell = df[col].iloc[row]
+            text = "an empty cell" if pd.isna(cell) else f"'{cell}'"
+            raise ResultsError(f"'{path}' line {row + 2}: column '{col}' holds {text}, not {want}")
+        df[col] = values
+    return df
+
+
 def _read_metrics(run: Path) -> pd.DataFrame:
     """One run's metrics; its identity columns must hold one value each."""
     path = run / METRICS_FILE
     df = _read_csv(path, METRIC_COLUMNS)
     if df.empty:
         raise ResultsError(f"'{path}' has no rows")
+    df = check_numeric(df, path)
     for col in IDENTITY_COLUMNS:
         values = df[col].unique()
         if len(values) > 1:
@@ -267,6 +306,27 @@ def load_provenance(sweep_dir: str | Path) -> dict[str, dict[str, Any]]:
     return out
 
 
+PLAN_FILE = "sweep_plan.json"
+"""Written by the sweep launchers (:func:`rfl.sweep.jobs.write_plan`): every planned run."""
+
+
+def load_plan(sweep_dir: str | Path) -> dict[str, int | None]:
+    """The runs a sweep was launched for, ``run_dir`` (as in :func:`load_metrics`) -> seed;
+    empty when ``sweep_dir`` has no plan (a sweep made by hand, or before plans existed).
+
+    Raises:
+        ResultsError: the plan file is unreadable.
+    """
+    path = Path(sweep_dir) / PLAN_FILE
+    if not path.is_file():
+        return {}
+    try:
+        runs = json.loads(path.read_text())["runs"]
+        return {str(k): None if v["seed"] is None else int(v["seed"]) for k, v in runs.items()}
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ResultsError(f"cannot read '{path}': {exc}") from exc
+
+
 def load_results(path: str | Path) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """A ``results.csv`` written by :func:`collect`, and its curriculum table if present.
 
@@ -279,7 +339,7 @@ def load_results(path: str | Path) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     path = Path(path)
     if not path.is_file():
         raise ResultsError(f"results file '{path}' does not exist")
-    metrics = _read_csv(path, [*METRIC_COLUMNS, "run_dir"])
+    metrics = check_numeric(_read_csv(path, [*METRIC_COLUMNS, "run_dir"]), path)
     cur_path = sibling(path, "curriculum", ".csv")
     curriculum = _read_csv(cur_path, CURRICULUM_COLUMNS) if cur_path.is_file() else None
     return metrics, curriculum
@@ -404,13 +464,20 @@ def _package_versions(
     return out
 
 
-def check_results(df: pd.DataFrame, provenance: Mapping[str, Mapping[str, Any]]) -> list[Issue]:
+def check_results(
+    df: pd.DataFrame,
+    provenance: Mapping[str, Mapping[str, Any]],
+    planned: Mapping[str, int | None] | None = None,
+) -> list[Issue]:
     """Every problem of a collected table, in a fixed order of kinds.
 
     Args:
         df: rows of :func:`load_metrics` (needs ``run_dir``, ``variant``, ``uncertainty``,
             ``seed``; ``finished`` when unfinished runs are to be flagged).
         provenance: :func:`load_provenance`'s mapping, keyed by ``run_dir``.
+        planned: the runs the sweep was launched for (:func:`load_plan`: ``run_dir`` ->
+            seed); one absent from ``df`` is a missing seed (even the highest, which leaves
+            no gap).
 
     Returns:
         Issues of the kinds of :data:`ALLOW_FLAGS`: duplicate seeds, missing seeds (gaps in
@@ -420,6 +487,19 @@ def check_results(df: pd.DataFrame, provenance: Mapping[str, Mapping[str, Any]])
     """
     runs = _runs_per_group(df)
     issues = _check_duplicates(runs) + _check_missing_seeds(runs)
+    absent = sorted(set(planned or {}) - set(runs["run_dir"]))
+    if absent:
+        seeds = sorted({s for s in (planned or {}).values() if s is not None})
+        detail = ", ".join(f"{r} (seed {(planned or {})[r]})" for r in absent[:10])
+        more = f" and {len(absent) - 10} more" if len(absent) > 10 else ""
+        issues.append(
+            Issue(
+                "missing_seeds",
+                f"{len(absent)} run(s) the sweep was launched for ({PLAN_FILE}, seeds "
+                f"{_format_seeds(seeds)}) have no {METRICS_FILE}: {detail}{more}",
+                tuple(absent),
+            )
+        )
     issues += _check_provenance(list(runs["run_dir"]), provenance)
     if "finished" in runs.columns:
         unfinished = tuple(runs.loc[~runs["finished"].astype(bool), "run_dir"])
@@ -536,7 +616,8 @@ def collect(
         if metrics.empty:
             raise ResultsError(f"no finished run (with its {DONE_FILE}) under '{root}'")
     provenance = {k: v for k, v in load_provenance(root).items() if k not in left_out}
-    issues = check_results(metrics, provenance)
+    planned = {k: v for k, v in load_plan(root).items() if k not in left_out}
+    issues = check_results(metrics, provenance, planned)
     refused = [i for i in issues if i.kind not in allowed]
     if refused:
         raise ResultsError(f"refusing to collect '{root}'", refused, describe(metrics))
@@ -645,9 +726,11 @@ CURVE_COLUMNS: tuple[str, ...] = (
     "center",
     "lower",
     "upper",
+    "final",
 )
 """Columns of :func:`summarize_curves`: ``center`` is the mean or IQM, ``lower``/``upper``
-the error bar or interval bounds."""
+the error bar or interval bounds; ``final`` marks the final evaluation's point (a row of
+its own, not a point of the curve: :func:`final_evaluations`)."""
 
 
 def summarize_curves(
@@ -677,6 +760,8 @@ def summarize_curves(
 
     Returns:
         Columns :data:`CURVE_COLUMNS`; a group with one seed has ``lower == upper == center``.
+        The final evaluations of the finished runs (:func:`final_evaluations`) are
+        summarised apart, in rows with ``final`` True.
     """
     rows = metrics[metrics["split"] == split]
     if rows.empty:
@@ -685,39 +770,63 @@ def summarize_curves(
         )
     if statistic == "iqm" and rng is None:
         raise ValueError("statistic 'iqm' needs an rng for the bootstrap")
+    final = final_evaluations(rows) if split == "eval" else pd.Series(False, index=rows.index)
     frames = []
     for (unc, variant), g in rows.groupby(["uncertainty", "variant"], sort=False):
-        episodes, scores, _ = align_curves(g, value, bin_episodes)
-        n = scores.shape[0]
-        if statistic == "mean":
-            center, err = stats.mean_std(scores, std_factor=std_factor)
-            lower, upper = center - err, center + err
-        elif n == 1:
-            center = lower = upper = scores[0]
-        else:
-            assert rng is not None
-            ci = stats.stratified_bootstrap_ci(
-                scores,
-                stats.iqm_per_condition,
-                rng=rng,
-                n_bootstrap=n_bootstrap,
-                confidence=confidence,
+        for is_final in (False, True):
+            part = g[final.loc[g.index] == is_final]
+            if part.empty:
+                continue
+            episodes, scores, _ = align_curves(part, value, bin_episodes)
+            n = scores.shape[0]
+            if statistic == "mean":
+                center, err = stats.mean_std(scores, std_factor=std_factor)
+                lower, upper = center - err, center + err
+            elif n == 1:
+                center = lower = upper = scores[0]
+            else:
+                assert rng is not None
+                ci = stats.stratified_bootstrap_ci(
+                    scores,
+                    stats.iqm_per_condition,
+                    rng=rng,
+                    n_bootstrap=n_bootstrap,
+                    confidence=confidence,
+                )
+                center, lower, upper = ci.point, ci.lower, ci.upper
+            frames.append(
+                pd.DataFrame(
+                    {
+                        "uncertainty": unc,
+                        "variant": variant,
+                        "episode": episodes,
+                        "n_seeds": n,
+                        "center": center,
+                        "lower": lower,
+                        "upper": upper,
+                        "final": is_final,
+                    }
+                )
             )
-            center, lower, upper = ci.point, ci.lower, ci.upper
-        frames.append(
-            pd.DataFrame(
-                {
-                    "uncertainty": unc,
-                    "variant": variant,
-                    "episode": episodes,
-                    "n_seeds": n,
-                    "center": center,
-                    "lower": lower,
-                    "upper": upper,
-                }
-            )
-        )
     return pd.concat(frames, ignore_index=True)[list(CURVE_COLUMNS)]
+
+
+def final_evaluations(rows: pd.DataFrame) -> pd.Series:
+    """Which evaluation rows are a run's final evaluation (``scale.final_eval_episodes``
+    episodes of the final policy, rfl/learn/trainer.py): the last evaluation row of each
+    finished run (``finished``; all False without that column).
+
+    Args:
+        rows: evaluation rows of :func:`load_metrics` (``run_dir``, ``finished``), in file
+            order.
+
+    Returns:
+        A boolean Series on ``rows``' index.
+    """
+    if "finished" not in rows.columns or rows.empty:
+        return pd.Series(False, index=rows.index)
+    last = rows.groupby("run_dir", sort=False).cumcount(ascending=False) == 0
+    return last & rows["finished"].astype(bool)
 
 
 def _hold(episodes: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:

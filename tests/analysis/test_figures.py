@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.colors
 import numpy as np
 import pandas as pd
 import pytest
@@ -19,7 +20,15 @@ from rfl import plot
 from rfl.analysis import figures, results
 from rfl.analysis.results import collect
 from rfl.plot import main as plot_main
-from tests.analysis.test_results import EVAL_EPISODES, SEEDS, UNCERTAINTIES, VARIANTS, make_sweep
+from tests.analysis.test_results import (
+    EVAL_EPISODES,
+    FINAL_BONUS,
+    SEEDS,
+    UNCERTAINTIES,
+    VARIANTS,
+    curve,
+    make_sweep,
+)
 
 MIN_PNG_BYTES = 10_000
 REPO = Path(__file__).resolve().parents[2]
@@ -41,7 +50,25 @@ def labelled(ax: Axes) -> list[str]:
 
 
 def errorbars(ax: Axes) -> list[ErrorbarContainer]:
-    return [c for c in ax.containers if isinstance(c, ErrorbarContainer)]
+    """The curves' error bars (the final evaluation's star has no legend label)."""
+    return [
+        c
+        for c in ax.containers
+        if isinstance(c, ErrorbarContainer) and not c.get_label().startswith("_")
+    ]
+
+
+def finals(ax: Axes) -> list[ErrorbarContainer]:
+    """The final evaluations' stars."""
+    return [
+        c
+        for c in ax.containers
+        if isinstance(c, ErrorbarContainer) and c.lines[0].get_marker() == figures.FINAL_MARKER
+    ]
+
+
+def names(variants) -> list[str]:
+    return sorted(figures.VARIANT_NAMES[v] for v in variants)
 
 
 def bands(ax: Axes) -> list[PolyCollection]:
@@ -60,7 +87,7 @@ def test_learning_curves_one_panel_per_uncertainty_one_line_per_variant(metrics,
     assert len(fig.axes) == len(UNCERTAINTIES)
     for ax, unc in zip(fig.axes, UNCERTAINTIES, strict=True):
         assert ax.get_title() == figures.UNCERTAINTY_TITLES[unc]
-        assert sorted(labelled(ax)) == sorted(VARIANTS)
+        assert sorted(labelled(ax)) == names(VARIANTS)
         bars = errorbars(ax)
         assert len(bars) == len(VARIANTS) and all(b.has_yerr for b in bars)
         for bar in bars:
@@ -89,7 +116,7 @@ def test_a_single_seed_variant_has_no_error_bars(sweep, tmp_path):
     df = results.load_metrics(single)
     fig = figures.learning_curves(df)
     for ax in fig.axes:
-        assert sorted(labelled(ax)) == ["effort (1 seed)", "hybrid"]
+        assert sorted(labelled(ax)) == ["joint effort action (1 seed)", "joint space hybrid"]
         assert len(errorbars(ax)) == 1
     fig = figures.iqm_curves(df, rng=np.random.default_rng(0), n_bootstrap=100)
     assert all(len(bands(ax)) == 1 for ax in fig.axes)
@@ -107,9 +134,10 @@ def test_iqm_curves_shade_the_bootstrap_interval(metrics):
     fig = figures.iqm_curves(metrics, rng=np.random.default_rng(0), n_bootstrap=200)
     assert len(fig.axes) == len(UNCERTAINTIES)
     for ax in fig.axes:
-        assert sorted(labelled(ax)) == sorted(VARIANTS)
+        assert sorted(labelled(ax)) == names(VARIANTS)
         assert len(bands(ax)) == len(VARIANTS)
         assert not errorbars(ax)
+        assert len(finals(ax)) == len(VARIANTS)
 
 
 def test_curriculum_histories_panels_follow_table_I(sweep):
@@ -121,7 +149,7 @@ def test_curriculum_histories_panels_follow_table_I(sweep):
         figures.QUANTITY_LABELS["ori_std"],
     ]
     for ax in fig.axes:
-        assert sorted(labelled(ax)) == sorted(VARIANTS)
+        assert sorted(labelled(ax)) == names(VARIANTS)
         assert len(bands(ax)) == len(VARIANTS)
 
 
@@ -239,3 +267,142 @@ def test_fig7_holds_tilt_history_training_success_and_the_final_evaluation(sweep
     assert final["center"].between(0, 1).all() and (final["n_seeds"] >= 1).all()
     tilt = table[table["quantity"] == "ori_std"]
     assert (tilt["lower"] <= tilt["center"]).all() and (tilt["center"] <= tilt["upper"]).all()
+
+
+# ---- the paper's names, distinct styles, seed counts, the final point, resolution ---------
+
+FIG5_VARIANTS = (
+    "effort",
+    "wrench",
+    "joint_feedback",
+    "pose_feedback",
+    "hybrid",
+    "scratch",
+    "hybrid_fixed",
+)
+FIG3_VARIANTS = (
+    "effort_b0",
+    "effort_b10",
+    "effort_b100",
+    "effort_strict",
+    "joint_feedback_preinsert",
+)
+
+
+def cielab_distance(a: str, b: str) -> float:
+    """CIE76 colour difference of two sRGB colours (about 2.3: just noticeable)."""
+
+    def lab(color: str) -> np.ndarray:
+        rgb = np.array(matplotlib.colors.to_rgb(color))
+        rgb = np.where(rgb > 0.04045, ((rgb + 0.055) / 1.055) ** 2.4, rgb / 12.92)
+        to_xyz = np.array(
+            [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]
+        )
+        xyz = to_xyz @ rgb / np.array([0.95047, 1.0, 1.08883])
+        f = np.where(xyz > 216 / 24389, np.cbrt(xyz), (24389 / 27 * xyz + 16) / 116)
+        return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+    return float(np.linalg.norm(lab(a) - lab(b)))
+
+
+@pytest.mark.parametrize(
+    ("variants", "expected"),
+    [
+        (
+            FIG5_VARIANTS,
+            [
+                "end-effector pose feedback",
+                "end-effector wrench",
+                "joint effort action",
+                "joint position feedback",
+                "joint space hybrid",
+                "joint space hybrid (without curriculum)",
+                "learning from scratch",
+            ],
+        ),
+        (
+            FIG3_VARIANTS,
+            [
+                "joint effort action, b = 0",
+                "joint effort action, b = 10",
+                "joint effort action, b = 100",
+                "joint effort action, strict",
+                "joint position feedback",
+            ],
+        ),
+    ],
+)
+def test_curves_use_the_papers_names_and_distinct_colours_and_markers(tmp_path, variants, expected):
+    sweep = make_sweep(tmp_path / "s", variants=variants, uncertainties=("both",))
+    fig = figures.learning_curves(results.load_metrics(sweep))
+    ax = fig.axes[0]
+    assert sorted(labelled(ax)) == expected
+    lines = [bar.lines[0] for bar in errorbars(ax)]
+    colors = [matplotlib.colors.to_hex(line.get_color()) for line in lines]
+    markers = [line.get_marker() for line in lines]
+    assert len(set(colors)) == len(variants) and len(set(markers)) == len(variants)
+    # No two colours close: tab10's pink and purple, once two curves of Fig. 5, are 27.7
+    # apart in CIELAB.
+    assert cielab_distance("#e377c2", "#9467bd") == pytest.approx(27.7, abs=0.1)
+    gaps = [cielab_distance(a, b) for i, a in enumerate(colors) for b in colors[i + 1 :]]
+    assert min(gaps) > 35
+    # The final-evaluation entry closes the legend.
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend[:-1] == [figures.VARIANT_NAMES[v] for v in variants]  # the paper's order
+    assert legend[-1] == "final evaluation (final policy)"
+
+
+def test_the_title_names_the_seed_count(sweep, tmp_path):
+    fig = figures.learning_curves(results.load_metrics(sweep))
+    assert fig._suptitle.get_text().endswith(f"({len(SEEDS)} seeds)")
+    assert plot_main(["fig5", str(sweep), "--out", str(tmp_path)]) == 0
+    uneven = tmp_path / "uneven"
+    shutil.copytree(sweep, uneven)
+    shutil.rmtree(uneven / "both" / "effort" / "seed_2")
+    summary = results.summarize_curves(
+        collect(uneven, allow=["missing_seeds"], write=False).metrics
+    )
+    fig = figures.draw_curves(summary, shaded=False, title="t")
+    assert fig._suptitle.get_text() == "t (2-3 seeds)"
+    assert figures.seed_count_text([1]) == "1 seed"
+
+
+def test_the_final_evaluation_is_a_point_of_its_own_not_of_the_curve(metrics):
+    fig = figures.learning_curves(metrics)
+    ax = fig.axes[0]  # position
+    last = EVAL_EPISODES[-1]
+    for bar in errorbars(ax):
+        x, y = bar.lines[0].get_data()
+        assert list(x) == list(EVAL_EPISODES)  # the periodic points: none after the last
+    stars = finals(ax)
+    assert len(stars) == len(VARIANTS)
+    for star, variant in zip(stars, sorted(VARIANTS), strict=True):
+        x, y = star.lines[0].get_data()
+        assert list(x) == [last]
+        expected = np.mean([curve(variant, s, EVAL_EPISODES)[-1] + FINAL_BONUS for s in SEEDS])
+        assert y[0] == pytest.approx(expected)
+    # An unfinished run has no final evaluation: its last point is a periodic one.
+    unfinished = metrics.assign(finished=False)
+    assert not finals(figures.learning_curves(unfinished).axes[0])
+
+
+def test_figures_are_written_at_150_dpi_or_more_beside_a_pdf(metrics, tmp_path):
+    from PIL import Image
+
+    paths = figures.save(figures.learning_curves(metrics), tmp_path / "fig5")
+    assert [p.name for p in paths] == ["fig5.png", "fig5.pdf"]
+    with Image.open(paths[0]) as png:
+        assert min(png.info["dpi"]) >= 150
+        width, height = png.size
+    assert width >= 2 * 150 * 4 and height >= 150 * 3  # two panels of at least 4 x 3 in
+
+
+def test_fig6_and_fig7_name_variants_and_seeds(sweep, tmp_path):
+    fig = figures.curriculum_histories(results.load_curriculum(sweep))
+    assert sorted(labelled(fig.axes[0])) == names(VARIANTS)
+    assert fig._suptitle.get_text().endswith(f"({len(SEEDS)} seeds)")
+    assert plot_main(["fig7", str(sweep), "--out", str(tmp_path)]) == 0
+    summary = pd.read_csv(tmp_path / "fig7.csv")
+    fig = figures.protocol_figure(summary)
+    assert "final evaluation (final policy)" in labelled(fig.axes[1])
+    assert "seeds)" in fig._suptitle.get_text().splitlines()[0]

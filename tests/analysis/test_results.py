@@ -21,6 +21,9 @@ UNCERTAINTIES = ("position", "both")
 SEEDS = (0, 1, 2)
 EVAL_EPISODES = (0, 50, 100, 150, 200)
 ZERO_SHOT_SUCCESS = 0.2
+FINAL_BONUS = 0.02
+"""A finished run's final evaluation (after its last periodic one, at the same episode):
+its curve's last value plus this."""
 PACKAGES = {"numpy": "2.4.6", "torch": "2.13.0", "mujoco": "3.3.0"}
 
 
@@ -46,29 +49,33 @@ def write_run(
     done: bool = True,
     n_envs: int = 2,
 ) -> Path:
-    """One run directory in the format of ``python -m rfl.run``."""
+    """One run directory in the format of ``python -m rfl.run``; a finished run (``done``)
+    ends with its final evaluation, an eval row at the last episode after the periodic one."""
     run_dir.mkdir(parents=True)
     run_id = f"{variant}-{uncertainty}-s{seed}"
     rows = []
-    for split in ("train", "eval"):
-        for ep, sr in zip(episodes, curve(variant, seed, episodes), strict=True):
-            rows.append(
-                {
-                    "run_id": run_id,
-                    "seed": seed,
-                    "config_hash": "0123",  # digits only: must stay a string
-                    "variant": variant,
-                    "uncertainty": uncertainty,
-                    "episode": ep,
-                    "learning_steps": ep * 10,
-                    "env_steps": ep * 400,
-                    "split": split,
-                    "success_rate": sr if split == "eval" else min(1.0, sr + 0.05),
-                    "pos_std": 0.016 if uncertainty == "position" else 0.015,
-                    "ori_std": 0.0 if uncertainty == "position" else 0.1,
-                    "wall_s": 1.5 * ep,
-                }
-            )
+    values = list(zip(episodes, curve(variant, seed, episodes), strict=True))
+    points = [("train", ep, sr) for ep, sr in values] + [("eval", ep, sr) for ep, sr in values]
+    if done:
+        points.append(("eval", episodes[-1], min(1.0, points[-1][2] + FINAL_BONUS)))
+    for split, ep, sr in points:
+        rows.append(
+            {
+                "run_id": run_id,
+                "seed": seed,
+                "config_hash": "0123",  # digits only: must stay a string
+                "variant": variant,
+                "uncertainty": uncertainty,
+                "episode": ep,
+                "learning_steps": ep * 10,
+                "env_steps": ep * 400,
+                "split": split,
+                "success_rate": sr if split == "eval" else min(1.0, sr + 0.05),
+                "pos_std": 0.016 if uncertainty == "position" else 0.015,
+                "ori_std": 0.0 if uncertainty == "position" else 0.1,
+                "wall_s": 1.5 * ep,
+            }
+        )
     pd.DataFrame(rows).to_csv(run_dir / "metrics.csv", index=False)
     cur = []
     for env in range(n_envs):
@@ -149,7 +156,7 @@ def test_find_runs_on_missing_dir_names_it(tmp_path: Path):
 
 def test_load_metrics_adds_run_dir_and_keeps_strings(sweep: Path):
     df = results.load_metrics(sweep)
-    assert len(df) == n_runs() * 2 * len(EVAL_EPISODES)
+    assert len(df) == n_runs() * (2 * len(EVAL_EPISODES) + 1)  # + the final evaluation
     assert df["run_dir"].nunique() == n_runs()
     assert set(df["run_dir"]) >= {"position/hybrid/seed_0", "both/effort/seed_2"}
     assert (df["config_hash"] == "0123").all()
@@ -204,7 +211,7 @@ def test_collect_writes_table_curriculum_and_provenance(sweep: Path, tmp_path: P
         out.with_name("results_provenance.json"),
     ]
     table, curriculum = results.load_results(out)
-    assert len(table) == n_runs() * 2 * len(EVAL_EPISODES)
+    assert len(table) == n_runs() * (2 * len(EVAL_EPISODES) + 1)
     assert table["config_hash"].eq("0123").all()
     assert curriculum is not None and curriculum["run_dir"].nunique() == n_runs()
     prov = json.loads(out.with_name("results_provenance.json").read_text())
@@ -395,7 +402,16 @@ def test_episode_bins():
 def test_summarize_curves_mean_matches_hand_computation(sweep: Path):
     df = results.load_metrics(sweep)
     s = results.summarize_curves(df, std_factor=0.25)
-    assert len(s) == len(VARIANTS) * len(UNCERTAINTIES) * len(EVAL_EPISODES)
+    # The curve's points, and the final evaluation of each (variant, uncertainty) apart.
+    assert len(s) == len(VARIANTS) * len(UNCERTAINTIES) * (len(EVAL_EPISODES) + 1)
+    final = s[s["final"]]
+    assert len(final) == len(VARIANTS) * len(UNCERTAINTIES)
+    assert (final["episode"] == EVAL_EPISODES[-1]).all()
+    last = [curve("effort", seed, EVAL_EPISODES)[-1] + FINAL_BONUS for seed in SEEDS]
+    row = final[(final["variant"] == "effort") & (final["uncertainty"] == "position")]
+    assert row["center"].item() == pytest.approx(np.mean(last))
+    curve_rows = s[~s["final"]]
+    assert curve_rows.groupby(["variant", "uncertainty"])["episode"].max().eq(200).all()
     row = s[(s["variant"] == "effort") & (s["uncertainty"] == "position") & (s["episode"] == 100)]
     values = [curve("effort", seed, [100])[0] for seed in SEEDS]
     assert row["center"].item() == pytest.approx(np.mean(values))
@@ -476,3 +492,82 @@ def test_cli_collect_help_lists_allow_flags(capsys):
     out = capsys.readouterr().out
     for kind in results.ALLOW_FLAGS:
         assert results.allow_flag(kind) in out
+
+
+# --- a sweep's plan and malformed cells ----------------------------------------------------
+
+
+def plan(sweep: Path, seeds: Sequence[int]) -> None:
+    """The plan file the launchers write: every (uncertainty, variant, seed) run of
+    :func:`make_sweep`'s layout, with the given seeds."""
+    from omegaconf import OmegaConf
+
+    from rfl.sweep.jobs import SweepJob, write_plan
+
+    jobs = [
+        SweepJob(
+            index=i,
+            overrides=[f"seed={seed}"],
+            run_dir=sweep / unc / variant / f"seed_{seed}",
+            config_hash="0123",
+            sweep_config=OmegaConf.create({}),
+            seed=seed,
+        )
+        for i, (unc, variant, seed) in enumerate(
+            (u, v, s) for u in UNCERTAINTIES for v in VARIANTS for s in seeds
+        )
+    ]
+    write_plan(sweep, jobs)
+
+
+def test_refuses_a_sweep_whose_highest_seed_is_missing_as_its_plan_shows(sweep: Path):
+    plan(sweep, SEEDS)
+    for unc in UNCERTAINTIES:
+        for variant in VARIANTS:
+            shutil.rmtree(sweep / unc / variant / "seed_2")
+    # Seeds 0 and 1 everywhere: no gap, every group the same set; only the plan tells.
+    (sweep / results.PLAN_FILE).rename(sweep / "plan.json")
+    assert results.check_results(results.load_metrics(sweep), results.load_provenance(sweep)) == []
+    (sweep / "plan.json").rename(sweep / results.PLAN_FILE)
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["missing_seeds"]
+    msg = str(err)
+    assert "4 run(s) the sweep was launched for" in msg and "seeds {0, 1, 2}" in msg
+    assert "both/effort/seed_2 (seed 2)" in msg
+    got = collect(sweep, allow=["missing_seeds"])
+    assert got.metrics["seed"].max() == 1
+
+
+def test_a_plan_is_the_union_of_the_sweeps_launches(sweep: Path):
+    plan(sweep, SEEDS)
+    plan(sweep, [0])  # a relaunch of seed 0 only: seeds 1 and 2 stay planned
+    assert set(results.load_plan(sweep).values()) == set(SEEDS)
+    assert collect(sweep).issues == []
+
+
+@pytest.mark.parametrize(
+    ("value", "shown"), [("abc", "'abc'"), ("", "an empty cell"), ("1.5", "'1.5'")]
+)
+def test_a_bad_success_rate_cell_is_refused_naming_file_line_and_column(
+    sweep: Path, tmp_path: Path, value: str, shown: str, capsys
+):
+    from rfl.plot import main as plot_main
+
+    path = sweep / "both" / "hybrid" / "seed_1" / "metrics.csv"
+    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    table.loc[3, "success_rate"] = value
+    table.to_csv(path, index=False)
+    assert collect_main([str(sweep)]) == 2
+    err = capsys.readouterr().err
+    assert f"'{path}' line 5: column 'success_rate' holds {shown}" in err
+    assert "number" in err and "Traceback" not in err
+    # rfl.plot refuses it too, from the sweep or from a results.csv edited by hand.
+    assert plot_main(["fig5", str(sweep), "--out", str(tmp_path / "f")]) == 1
+    assert "column 'success_rate'" in capsys.readouterr().err
+    clean = make_sweep(tmp_path / "clean")
+    collect(clean)
+    edited = pd.read_csv(clean / "results.csv", dtype=str, keep_default_na=False)
+    edited.loc[0, "success_rate"] = value
+    edited.to_csv(clean / "results.csv", index=False)
+    assert plot_main(["fig5", str(clean / "results.csv"), "--out", str(tmp_path / "g")]) == 1
+    assert "column 'success_rate'" in capsys.readouterr().err
