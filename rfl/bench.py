@@ -21,11 +21,21 @@ Figures (name: meaning):
   for ``pose_feedback``, J^T w for ``wrench``).
 - ``fk_jacobian_us``, ``ik_dls_us``: the controller's kinematic model, per call.
 - ``train_episode_ratio``: a short training run (hybrid, ``uncertainty=both``, 16 training
-  and 12 evaluation episodes in one process: rollouts, policy, PPO updates, curriculum,
+  and 16 evaluation episodes in one process: rollouts, policy, PPO updates, curriculum,
   metrics and checkpoints) per physics step, over the ``mujoco.rollout`` replay per physics
-  step of episodes of the same kind. ``train_s_per_episode`` is its wall time per episode.
+  step of episodes of the same kind. Its physics steps are every step of its episodes,
+  those of a restored prefix (:mod:`rfl.sim.prefix`) included. ``train_s_per_episode`` is
+  its wall time per episode (training and evaluation episodes).
 - ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2 (dispatched to
   whichever worker is free; more episodes, less idle tail).
+- ``paper_fig5_runs``, ``paper_fig5_node_hours_64``, ``quick_run_minutes_2cores``: the
+  paper-scale Fig. 5 sweep on a 64-core node and one scale=quick run on 2 cores, from
+  ``train_s_per_episode`` and ``parallel_speedup``; formulas in
+  :mod:`rfl.benchmarks.projection`.
+- ``prefix_cache_*``: exact cuts of the simulation's cost, on against off
+  (:mod:`rfl.benchmarks.cuts`).
+- ``breakdown_*``: the shares of a training run's wall time (:mod:`rfl.benchmarks.breakdown`;
+  ``--only breakdown`` prints the table).
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
 """
@@ -198,6 +208,7 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
 
     from mujoco import rollout
 
+    from rfl.benchmarks.projection import projections
     from rfl.config import compose_config
     from rfl.learn.rollout import EpisodeJob, EpisodePool
     from rfl.learn.trainer import Trainer
@@ -215,12 +226,32 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
         "scale.n_train_envs=4",
     ]
     tcfg = compose_config(overrides)
-    with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(tcfg, Path(tmp), progress=False)
-        t0 = time.perf_counter()
-        trainer.train()
-        train_s = time.perf_counter() - t0
-        env_steps = trainer.counters.env_steps
+    serial = {"s": 0.0}  # the learner's PPO updates and checkpoints
+
+    def timed(method):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                serial["s"] += time.perf_counter() - t0
+
+        return wrapper
+
+    learn, save = Trainer._learn, Trainer.save
+    Trainer._learn, Trainer.save = timed(learn), timed(save)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            trainer = Trainer(tcfg, Path(tmp), progress=False)
+            t0 = time.perf_counter()
+            trainer.train()
+            train_s = time.perf_counter() - t0
+    finally:
+        Trainer._learn, Trainer.save = learn, save
+    counters = trainer.counters
+    env_steps = counters.env_steps
+    n_train = counters.train_episodes
+    n_episodes = n_train + sum(counters.eval_episodes)  # zero-shot, periodic, final
     # The replay cost per physics step of the same kind of episodes (same difficulty).
     env = build_env(tcfg)
     replay_s, replay_steps = 0.0, 0
@@ -255,11 +286,24 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
         pool.run(weights, jobs)
         times[workers] = time.perf_counter() - t0
         pool.close()
-    return {
+    speedup = times[1] / times[2]
+    figures = {
         "train_episode_ratio": ratio,
-        "train_s_per_episode": train_s / (16 + 4 + 8),
-        "parallel_speedup": times[1] / times[2],
+        "train_s_per_episode": train_s / n_episodes,
+        "parallel_speedup": speedup,
     }
+    figures.update(
+        projections(train_s / n_episodes, serial["s"] / n_train, n_train / n_episodes, speedup)
+    )
+    return figures
+
+
+@bench("cuts")
+def bench_cuts(cfg: DictConfig) -> dict[str, float]:
+    """Each exact cut of the simulation's cost, off against on (:mod:`rfl.benchmarks.cuts`)."""
+    from rfl.benchmarks.cuts import bench_cuts as cuts
+
+    return cuts(cfg)
 
 
 @bench("breakdown")

@@ -1,37 +1,43 @@
-"""A cached free-space prefix: the end of ``move_to_preinsert`` restored, not simulated.
+"""A cached free-space prefix: an episode's motion before the fixture is restored, not simulated.
 
 Every episode starts the same way: composer's reset puts the arm at ``HOME_Q_RAD``, the
 controller and the state machine reset, and the state machine moves the peg through free
-space to the pre-insert pose, computed from the *nominal* hole pose only: ~1850 physics
-steps (of ~3000-6000) in which the policy does not act. The episode's one random draw, the
-hole pose, moves only the fixture, which can change the arm's motion only through a
-contact. Where no contact can happen in that motion, its end state is the same for every
-hole pose, bit for bit, and :class:`PrefixCache` restores it instead of simulating it.
+space to the pre-insert pose (``move_to_preinsert``, ~1850 physics steps, computed from the
+*nominal* hole pose only), then down until it touches the fixture (``find_contact``,
+another ~550-900). The policy does not act there. The episode's one random draw, the hole
+pose, moves only the fixture, which can change the arm's motion only through a contact.
+Up to the last state in which no contact can happen, the motion is therefore the same for
+every hole pose, bit for bit, and :class:`PrefixCache` restores it instead of simulating it.
 
 Recording (the first episode of an environment that can use the cache): the episode is
-simulated as always. The state after its last control step in ``move_to_preinsert`` (the
-*cut*) is kept: a copy of the whole ``mjData``, every array of the controller's state
-(set-point filter, adaptive terms, torque history), the state machine's attributes, the
-task's episode counters (statistics, physics steps per state, buffer flag, torque-rate
-history) and trace rows. The prefix's torques (from the trace) are then replayed from the
-reset state in a scratch ``mjData`` with the kernel's step order (``mj_step2`` then
-``mj_step1``). The replay must end bit-identical to the cut, with no contact at all
-(``ncon == 0``) in any state from the reset on, and the episode's random state must not
-have moved; otherwise the cache stays off. From the replay the cache keeps, per control
-period, the world box around each moving geom that can collide with the fixture (their
-``geom_aabb`` boxes at every physics step).
+simulated as always. After each control step in ``move_to_preinsert`` or ``find_contact``
+(while the policy does not act and the episode goes on) the cache keeps a snapshot: the
+physics state (``mj_getState``, every component: ``mjSTATE_INTEGRATION``) and the sensor
+readings (those of the acceleration stage come from the step before), every array of the
+controller's state (set-point filter, adaptive terms, torque history), the state machine's
+attributes, and the task's episode counters (statistics, physics steps per state, buffer
+flag, torque-rate history, trace rows). The torques of those steps (from the trace) are
+then replayed from the reset state in a scratch ``mjData`` in the kernel's step order
+(``mj_step2`` then ``mj_step1``). Every snapshot must be met bit for bit; the replay is cut
+at its first contact of any kind (``ncon > 0``; the recording's own fixture, or anything
+else) and only the snapshots before it are kept; and the episode's random state must not
+have moved. From the replay the cache keeps each moving geom that can collide with the
+fixture as an oriented box (its ``geom_aabb``) in every state, and the world boxes that
+enclose them over each control period.
 
 Restoring (a later episode, in :meth:`~rfl.sim.insertion.InsertionEnvironment.reset_to_policy`):
 composer's reset has sampled and placed the hole as always (the same random draws). The
-cache checks that no moving geom's box comes within :data:`CLEARANCE_M` of the box around
-the fixture's geoms at this pose (MuJoCo makes a contact only within the geoms' margin,
-0 here, so none can occur) and that the tcp is never within the success radius (plus
-:data:`CLEARANCE_M`) of this episode's goal at the end of a prefix control step (composer's
-reward is 0 throughout). By induction over the steps the simulated prefix would then be
-the recorded one. It copies the cut back, runs ``mj_step1`` (positions, contacts and sensors
-for this episode's fixture pose; the arm's are a function of the state, unchanged), and
-returns the control steps it replaced. Step counters come from the cut, so physics steps
-are counted as if simulated. Otherwise the episode is simulated.
+cache finds the states whose moving boxes all stay more than :data:`CLEARANCE_M` from the
+box around the fixture's geoms at this pose (MuJoCo makes a contact only within the geoms'
+margin, 0 here, so none can occur there) and the control steps after which the tcp is more
+than the success radius plus :data:`CLEARANCE_M` from this episode's goal (composer's
+reward is 0 there), and restores the latest snapshot up to which both hold throughout:
+by induction over the steps, the simulated episode would have reached exactly that state.
+It sets the state, runs ``mj_step1`` (positions, contacts and position and velocity
+sensors for this episode's fixture pose; the arm's are a function of the state), copies
+the acceleration-stage sensor readings and the rest back, and returns the control steps it
+replaced. Step counters come from the snapshot, so physics steps are counted as if
+simulated. Where no snapshot qualifies, the episode is simulated.
 
 The cache is off (:attr:`PrefixCache.off_reason`) where the policy acts in
 ``move_to_preinsert`` (``residual.states``: its actions, drawn with the episode's noise,
@@ -61,11 +67,15 @@ ENV_SWITCH = "RFL_PREFIX_CACHE"
 """Environment variable: ``0`` turns the cache off in every environment built after it."""
 
 MAX_ATTEMPTS = 3
-"""Recordings with a contact in the prefix (its own hole pose too close) before the cache
-gives up for that environment."""
+"""Recordings without a usable snapshot before the cache gives up for that environment."""
 
+PREFIX_STATES = frozenset({State.MOVE_TO_PREINSERT, State.FIND_CONTACT})
+"""The states whose control steps are snapshotted."""
+
+_STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 _FSM_STATIC = frozenset({"cfg", "_kin"})
 """State-machine attributes that are configuration, not episode state."""
+_BOX_SIGNS = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
 
 
 def _controller_arrays(state) -> list[np.ndarray]:
@@ -83,27 +93,30 @@ def _controller_arrays(state) -> list[np.ndarray]:
 class _Snapshot:
     """The episode state after one control step (see the module docstring)."""
 
-    data: mujoco.MjData
+    physics: np.ndarray  # mj_getState(mjSTATE_INTEGRATION)
+    sensordata: np.ndarray
     controller: list[np.ndarray]
     fsm: dict
     task: dict
     trace_row: int
     control_steps: int
+    physics_steps: int
 
 
 @dataclass
-class _Cut:
-    """A validated cut and what the per-episode checks need."""
+class _Prefix:
+    """The validated snapshots and what the per-episode checks need."""
 
-    snapshot: _Snapshot
-    trace: np.ndarray  # (physics steps, N_TRACE): the prefix's rows
+    snapshots: list[_Snapshot]
+    trace: np.ndarray  # (physics steps, N_TRACE): the rows up to the last snapshot
     box_center: np.ndarray  # (periods, geoms, 3) world boxes around the moving geoms, m
     box_half: np.ndarray  # (periods, geoms, 3)
     obb_center: np.ndarray  # (states, geoms, 3) each moving geom's oriented box, m
     obb_rot: np.ndarray  # (states, geoms, 3, 3) its axes in the world
     obb_half: np.ndarray  # (geoms, 3) its half sizes, m
-    chunk: np.ndarray  # (states,) the period of each state
-    tcp: np.ndarray  # (control steps, 3) tcp position after each prefix control step, m
+    period: np.ndarray  # (states,) the control period of each state
+    tcp: np.ndarray  # (snapshots, 3) tcp position at each snapshot, m
+    physics_steps: np.ndarray  # (snapshots,) physics steps done at each snapshot
 
 
 class PrefixCache:
@@ -120,16 +133,19 @@ class PrefixCache:
             self.off_reason = f"{ENV_SWITCH}=0"
         elif State.MOVE_TO_PREINSERT in task.policy_states and task.residual.dim > 0:
             self.off_reason = "the policy acts in move_to_preinsert"
-        self._cut: _Cut | None = None
+        self._prefix: _Prefix | None = None
         self._geometry: tuple | None = None
+        self._acc_index: np.ndarray | None = None
         self._attempts = 0
         self.restored = 0
         """Episodes restored so far (for tests and benchmarks)."""
+        self.restored_steps = 0
+        """Physics steps those episodes did not simulate."""
 
     @property
     def ready(self) -> bool:
-        """A validated cut is held."""
-        return self._cut is not None and self.off_reason is None
+        """Validated snapshots are held."""
+        return self._prefix is not None and self.off_reason is None
 
     # ---- geometry ---------------------------------------------------------------------------
 
@@ -143,11 +159,10 @@ class PrefixCache:
         if any(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE for g in fixture):
             self.off_reason = "the fixture has a plane geom"
         corners = []
-        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
         for g in fixture:
             rot = np.empty(9)
             mujoco.mju_quat2Mat(rot, model.geom_quat[g])
-            local = model.geom_aabb[g, :3] + signs * model.geom_aabb[g, 3:]
+            local = model.geom_aabb[g, :3] + _BOX_SIGNS * model.geom_aabb[g, 3:]
             corners.append(model.geom_pos[g] + local @ rot.reshape(3, 3).T)
         corners = np.concatenate(corners)
         lo, hi = corners.min(axis=0), corners.max(axis=0)
@@ -174,7 +189,7 @@ class PrefixCache:
         """A recorder for this episode (call right after the reset), or None."""
         task = self._task
         rows = task._trace.shape[0]
-        if self.off_reason is not None or self._cut is not None:
+        if self.off_reason is not None or self._prefix is not None:
             return None
         if rows and rows < task._max_physics_steps:  # a short user trace: not this episode
             return None
@@ -188,12 +203,13 @@ class PrefixCache:
 
     def _snapshot(self, env, control_steps: int) -> _Snapshot:
         task = self._task
-        physics = env.physics
-        data = mujoco.MjData(physics.model.ptr)
-        mujoco.mj_copyData(data, physics.model.ptr, physics.data.ptr)
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        state = np.empty(mujoco.mj_stateSize(model, _STATE_SPEC))
+        mujoco.mj_getState(model, data, state, _STATE_SPEC)
         fsm = {k: v for k, v in vars(task.fsm).items() if k not in _FSM_STATIC}
         return _Snapshot(
-            data=data,
+            physics=state,
+            sensordata=data.sensordata.copy(),
             controller=[a.copy() for a in _controller_arrays(task.controller.state)],
             fsm=copy.deepcopy(fsm),
             task={
@@ -204,99 +220,148 @@ class PrefixCache:
             },
             trace_row=task._trace_row,
             control_steps=control_steps,
+            physics_steps=int(task.stats[loop.STAT_PHYSICS_STEPS]),
         )
 
-    def _validate(self, env, reset_data, snap: _Snapshot, trace, tcp) -> _Cut | None:
-        """Replay the prefix's torques from the reset state; the cut if every check holds."""
-        physics = env.physics
-        model = physics.model.ptr
-        n_steps = int(snap.task["stats"][loop.STAT_PHYSICS_STEPS])
-        if snap.trace_row != n_steps or model.nu != loop.N_ARM or reset_data.ncon:
+    def _validate(self, env, reset_data, snapshots, trace, tcp) -> _Prefix | None:
+        """Replay the recorded torques from the reset state; the snapshots it confirms."""
+        model = env.physics.model.ptr
+        if model.nu != loop.N_ARM or reset_data.ncon:
             return None
-        moving = self._collision_geometry(physics)[3]
+        if any(s.trace_row != s.physics_steps for s in snapshots):
+            return None
+        moving = self._collision_geometry(env.physics)[3]
         first = loop.TRACE_COLUMNS.index("tau_cmd1")
         data = mujoco.MjData(model)
         mujoco.mj_copyData(data, model, reset_data)
+        state = np.empty(mujoco.mj_stateSize(model, _STATE_SPEC))
         positions = [data.geom_xpos[moving]]  # every state from the reset on: (S, G, 3)
         rotations = [data.geom_xmat[moving]]  # (S, G, 9)
-        for step in range(n_steps):
-            data.ctrl[:] = trace[step, first : first + loop.N_ARM]
-            mujoco.mj_step2(model, data)
-            mujoco.mj_step1(model, data)
-            if data.ncon or data.warning.number.any():
-                return None  # a contact: try again with the next episode
-            positions.append(data.geom_xpos[moving])
-            rotations.append(data.geom_xmat[moving])
-        cut = snap.data
-        for name in ("qpos", "qvel", "act", "qacc_warmstart", "ctrl", "sensordata", "time"):
-            if not np.array_equal(getattr(data, name), getattr(cut, name)):
-                self.off_reason = f"the replayed prefix differs from the simulated one ({name})"
+        kept: list[_Snapshot] = []
+        step = 0
+        for snap in snapshots:
+            contact = False
+            while step < snap.physics_steps:
+                data.ctrl[:] = trace[step, first : first + loop.N_ARM]
+                mujoco.mj_step2(model, data)
+                mujoco.mj_step1(model, data)
+                step += 1
+                if data.ncon or data.warning.number.any():
+                    contact = True
+                    break
+                positions.append(data.geom_xpos[moving])
+                rotations.append(data.geom_xmat[moving])
+            if contact:
+                break
+            mujoco.mj_getState(model, data, state, _STATE_SPEC)
+            if not (
+                np.array_equal(state, snap.physics)
+                and np.array_equal(data.sensordata, snap.sensordata)
+            ):
+                self.off_reason = "the replayed prefix differs from the simulated one"
                 return None
-        # Each geom's local box as an oriented box in the world, per state, and the world
-        # boxes that enclose them over each control period (state 0, the reset, in the first).
-        rot = np.asarray(rotations).reshape(len(rotations), len(moving), 3, 3)
+            kept.append(snap)
+        if not kept:
+            return None  # a contact at once: try again with the next episode
+        n_states = kept[-1].physics_steps + 1
+        rot = np.asarray(rotations[:n_states]).reshape(n_states, len(moving), 3, 3)
         half = model.geom_aabb[moving, 3:].copy()
-        center = np.asarray(positions) + np.einsum("sgij,gj->sgi", rot, model.geom_aabb[moving, :3])
+        local_center = model.geom_aabb[moving, :3]
+        center = np.asarray(positions[:n_states]) + np.einsum("sgij,gj->sgi", rot, local_center)
         extent = np.einsum("sgij,gj->sgi", np.abs(rot), half)
-        period = int(self._task.physics_steps_per_period)
-        chunk = np.maximum(np.arange(len(center)) - 1, 0) // period
-        starts = np.flatnonzero(np.diff(chunk, prepend=-1))
+        # The world boxes around each geom's boxes over each control period (state 0, the
+        # reset, in the first).
+        period_steps = int(self._task.physics_steps_per_period)
+        period = np.maximum(np.arange(n_states) - 1, 0) // period_steps
+        starts = np.flatnonzero(np.diff(period, prepend=-1))
         lo = np.minimum.reduceat(center - extent, starts, axis=0)
         hi = np.maximum.reduceat(center + extent, starts, axis=0)
-        return _Cut(
-            snapshot=snap,
-            trace=trace[:n_steps].copy(),
+        return _Prefix(
+            snapshots=kept,
+            trace=trace[: kept[-1].physics_steps].copy(),
             box_center=(lo + hi) / 2,
             box_half=(hi - lo) / 2,
             obb_center=center,
             obb_rot=rot,
             obb_half=half,
-            chunk=chunk,
-            tcp=np.asarray(tcp),
+            period=period,
+            tcp=np.asarray(tcp[: len(kept)]),
+            physics_steps=np.array([s.physics_steps for s in kept]),
         )
 
     # ---- restoring --------------------------------------------------------------------------
 
-    def _clear_of_fixture(self, physics) -> bool:
-        """No moving geom's box within CLEARANCE_M of the fixture's box at this pose, and
-        the tcp never within the success radius + CLEARANCE_M of the goal."""
-        cut = self._cut
-        assert cut is not None
+    def _acc_sensordata(self, model) -> np.ndarray:
+        """Indices of ``sensordata`` that the acceleration stage computes (mj_step2)."""
+        if self._acc_index is None:
+            index = [
+                np.arange(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i])
+                for i in range(model.nsensor)
+                if model.sensor_needstage[i] == mujoco.mjtStage.mjSTAGE_ACC
+            ]
+            self._acc_index = np.concatenate(index) if index else np.zeros(0, int)
+        return self._acc_index
+
+    def _clear_states(self, physics) -> np.ndarray:
+        """Whether each recorded state is clear of the fixture at this pose, (states,) bool.
+
+        Per control period, the world box around each geom in the fixture's frame
+        (centre R^T (c - p), half sizes |R^T| h); where that is not clear, each state's
+        oriented boxes instead.
+        """
+        prefix = self._prefix
+        assert prefix is not None
         body, center, half, _ = self._collision_geometry(physics)
         data = physics.data.ptr
         pos = data.xpos[body]
         rot = data.xmat[body].reshape(3, 3)
-        # Per period, the world box around each geom, in the fixture's frame: R^T (c - p),
-        # half sizes |R^T| h. Where that is not clear, each state's oriented box instead.
-        local = (cut.box_center - pos) @ rot
-        extent = cut.box_half @ np.abs(rot)
+        local = (prefix.box_center - pos) @ rot
+        extent = prefix.box_half @ np.abs(rot)
         close = (np.abs(local - center) - extent - half).max(axis=-1) <= CLEARANCE_M
+        clear = np.ones(len(prefix.period), bool)
         if close.any():
-            states, geoms = np.nonzero(close[cut.chunk])
-            local = (cut.obb_center[states, geoms] - pos) @ rot
-            axes = np.einsum("ji,njk->nik", rot, cut.obb_rot[states, geoms])  # R^T R_g
-            extent = np.einsum("nij,nj->ni", np.abs(axes), cut.obb_half[geoms])
-            if not np.all((np.abs(local - center) - extent - half).max(axis=-1) > CLEARANCE_M):
-                return False
+            states, geoms = np.nonzero(close[prefix.period])
+            local = (prefix.obb_center[states, geoms] - pos) @ rot
+            axes = np.einsum("ji,njk->nik", rot, prefix.obb_rot[states, geoms])  # R^T R_g
+            extent = np.einsum("nij,nj->ni", np.abs(axes), prefix.obb_half[geoms])
+            gap = (np.abs(local - center) - extent - half).max(axis=-1)
+            clear[states[gap <= CLEARANCE_M]] = False
+        return clear
+
+    def _latest_exact(self, physics) -> _Snapshot | None:
+        """The latest snapshot that this episode's simulation would reach exactly."""
+        prefix = self._prefix
+        assert prefix is not None
+        clear = self._clear_states(physics)
+        blocked = np.flatnonzero(~clear)
+        first_close = blocked[0] if blocked.size else len(clear)  # states before it: clear
         goal = physics.bind(self._task.hole.goal_site).xpos
-        return bool(np.all(np.linalg.norm(cut.tcp - goal, axis=1) > SUCCESS_RADIUS_M + CLEARANCE_M))
+        near = np.linalg.norm(prefix.tcp - goal, axis=1) <= SUCCESS_RADIUS_M + CLEARANCE_M
+        first_near = np.flatnonzero(near)
+        usable = int(np.searchsorted(prefix.physics_steps, first_close))  # steps < first_close
+        if first_near.size:
+            usable = min(usable, int(first_near[0]))
+        return prefix.snapshots[usable - 1] if usable else None
 
     def restore(self, env) -> int:
-        """After ``env.reset()``: restore the cut if that is exact for this episode.
+        """After ``env.reset()``: restore the latest exact snapshot for this episode.
 
         Returns:
-            The control steps replaced (0: nothing restored, simulate the prefix).
+            The control steps replaced (0: nothing restored, simulate from the reset).
         """
-        if not self.ready or env.observation_spec() or not self._clear_of_fixture(env.physics):
+        if not self.ready or env.observation_spec():
             return 0
-        cut = self._cut
-        assert cut is not None
-        snap = cut.snapshot
+        snap = self._latest_exact(env.physics)
+        if snap is None:
+            return 0
+        prefix = self._prefix
+        assert prefix is not None
         task = self._task
-        physics = env.physics
-        model, data = physics.model.ptr, physics.data.ptr
-        mujoco.mj_copyData(data, model, snap.data)
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        mujoco.mj_setState(model, data, snap.physics, _STATE_SPEC)
         mujoco.mj_step1(model, data)
+        late = self._acc_sensordata(model)  # read before the next mj_step2 recomputes them
+        data.sensordata[late] = snap.sensordata[late]
         arrays = _controller_arrays(task.controller.state)
         for target, saved in zip(arrays, snap.controller, strict=True):
             np.copyto(target, saved)
@@ -309,10 +374,11 @@ class PrefixCache:
         task.command.clear()
         task.fault = None
         task.success = False
-        rows = min(task._trace.shape[0], len(cut.trace))
-        task._trace[:rows] = cut.trace[:rows]
+        rows = min(task._trace.shape[0], snap.trace_row)
+        task._trace[:rows] = prefix.trace[:rows]
         task._trace_row = rows
         self.restored += 1
+        self.restored_steps += snap.physics_steps
         return snap.control_steps
 
 
@@ -330,7 +396,7 @@ class _Recorder:
         self._user_trace = task._trace
         if task._trace.shape[0] == 0:  # the replay needs the prefix's torques
             task._trace = np.zeros((task._max_physics_steps, loop.N_TRACE))
-        self._last: _Snapshot | None = None
+        self._snapshots: list[_Snapshot] = []
         self._tcp: list[np.ndarray] = []
         self.done = False
 
@@ -338,34 +404,28 @@ class _Recorder:
         if self.done:
             return
         env, task = self._env, self._cache._task
-        if task.fsm.state == State.MOVE_TO_PREINSERT and not timestep.last():
-            self._last = self._cache._snapshot(env, control_steps)
+        if task.fsm.state in PREFIX_STATES and not timestep.last() and not task.policy_active:
+            self._snapshots.append(self._cache._snapshot(env, control_steps))
             self._tcp.append(task._views["tcp_pos"].copy())
             return
-        if task.fsm.state != State.MOVE_TO_PREINSERT and self._last is not None:
-            self._finish()
-        self._stop()
-
-    def _finish(self) -> None:
-        cache, env = self._cache, self._env
-        snap = self._last
-        assert snap is not None
-        random_state = env.random_state.get_state()
-        same_draws = all(
-            np.array_equal(a, b) for a, b in zip(random_state, self._random_state, strict=True)
-        )
-        if not same_draws:
-            cache.off_reason = "the episode's random state moved in move_to_preinsert"
-            return
-        trace = cache._task._trace
-        cache._cut = cache._validate(env, self._reset_data, snap, trace, self._tcp)
-        cache._attempts += 1
-        if cache._cut is None and cache.off_reason is None and cache._attempts >= MAX_ATTEMPTS:
-            cache.off_reason = f"a contact in move_to_preinsert in {MAX_ATTEMPTS} recordings"
-
-    def _stop(self) -> None:
         self.done = True
-        task = self._cache._task
+        if self._snapshots:
+            self._finish()
         if task._trace is not self._user_trace:
             task._trace = self._user_trace
             task._trace_row = 0
+
+    def _finish(self) -> None:
+        cache, env = self._cache, self._env
+        random_state = env.random_state.get_state()
+        if not all(
+            np.array_equal(a, b) for a, b in zip(random_state, self._random_state, strict=True)
+        ):
+            cache.off_reason = "the episode's random state moved before the fixture"
+            return
+        trace = cache._task._trace
+        prefix = cache._validate(env, self._reset_data, self._snapshots, trace, self._tcp)
+        cache._prefix = prefix
+        cache._attempts += 1
+        if prefix is None and cache.off_reason is None and cache._attempts >= MAX_ATTEMPTS:
+            cache.off_reason = f"no usable snapshot in {MAX_ATTEMPTS} recordings"

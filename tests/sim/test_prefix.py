@@ -76,6 +76,7 @@ def test_cached_prefix_episodes_are_the_simulated_ones_bit_for_bit(controller, r
     assert simulated.task.prefix_cache.restored == 0
     assert cached.task.prefix_cache.restored == 3  # every episode after the recording
     assert cached.task.prefix_cache.off_reason is None
+    assert cached.task.prefix_cache.restored_steps > 3 * 2000  # into find_contact
 
 
 def test_restored_episodes_count_the_replaced_physics_steps():
@@ -83,10 +84,11 @@ def test_restored_episodes_count_the_replaced_physics_steps():
     env = build_env(cfg)
     _episode(env, 0, trace=False)
     result = _episode(env, 1, trace=True)
-    assert env.task.prefix_cache.restored == 1
+    cache = env.task.prefix_cache
+    assert cache.restored == 1
+    assert cache.restored_steps > result["state_steps"][State.MOVE_TO_PREINSERT] > 1800
     assert result["stats"][3] == len(result["trace"])  # STAT_PHYSICS_STEPS: every step
-    assert result["state_steps"][State.MOVE_TO_PREINSERT] > 1800
-    assert result["steps"][0] > 70  # reset_to_policy's control steps include the restored
+    assert result["steps"][0] > cache.restored_steps / 25  # control steps, restored ones too
 
 
 def test_a_fixture_in_the_prefix_path_is_simulated(monkeypatch):
@@ -101,12 +103,16 @@ def test_a_fixture_in_the_prefix_path_is_simulated(monkeypatch):
         pose.pos_m[2] += 0.03
         return pose
 
+    cache = cached.task.prefix_cache
+    _episode(cached, 1, True)
+    full = cache.restored_steps
     monkeypatch.setattr(task_module, "sample_hole_pose", lifted)
     expected = _episode(simulated, 1, True)
     _assert_same(expected, _episode(cached, 1, True))
-    assert cached.task.prefix_cache.restored == 0  # refused: the check saw the fixture
-    prefix = int(plain["state_steps"][State.MOVE_TO_PREINSERT])
-    assert not np.array_equal(expected["trace"][:prefix], plain["trace"][:prefix])
+    restored = cache.restored_steps - full
+    assert restored < full  # it stopped short of the fixture
+    assert not np.array_equal(expected["trace"][:full], plain["trace"][:full])
+    assert np.array_equal(expected["trace"][:restored], plain["trace"][:restored])
 
 
 @pytest.mark.parametrize(
