@@ -190,6 +190,7 @@ class AlgoConfig:
     target_kl: float | None = None
     normalize_observations: bool = True
     normalize_returns: bool = True
+    clip_value_loss: bool = True
 
 
 @dataclass

@@ -59,29 +59,57 @@ def make_fixed_policy(policy_cfg: DictConfig, action_dim: int, seed: int) -> Pol
     raise ConfigError("policy.name", f"unknown policy '{name}'; use zero, random or constant")
 
 
+def _load_weights(model, weights: dict, path) -> None:
+    """Load ``weights`` into ``model``; a file of another model is a ConfigError.
+
+    Runs made before observation normalisation existed have no ``obs_norm.*`` statistics:
+    their model is built without normalisation (their config lacks the key), so the missing
+    statistics are the identity's and may stay at their initial values.
+    """
+    try:
+        missing, unexpected = model.load_state_dict(weights, strict=False)
+    except RuntimeError as error:  # a size mismatch: another residual mode or observation
+        first = str(error).strip().splitlines()
+        detail = first[1].strip() if len(first) > 1 else first[0]
+        raise ConfigError(
+            "policy.path",
+            f"{path} holds another model than this config builds ({detail}); evaluate it with "
+            "the residual, observation and model settings it was trained with",
+        ) from None
+    stats_only = all(k.startswith("obs_norm.") for k in missing)
+    if unexpected or not stats_only or (missing and model.obs_norm.enabled):
+        raise ConfigError(
+            "policy.path",
+            f"{path} does not match this model (missing {sorted(missing)[:3]}, unexpected "
+            f"{sorted(unexpected)[:3]})",
+        )
+
+
 class CheckpointPolicy:
     """The mean action of a policy trained by ``rfl.run`` (``policy=checkpoint policy.path=``).
 
     Args:
         cfg: the evaluation's config (observation kind, world).
-        path: a run directory or its ``checkpoint.pt``.
+        path: a run directory (its final ``policy.pt``, else its ``checkpoint.pt``) or one
+            of those files. Both are read with ``weights_only=True``: no pickled code runs.
         env: the environment it acts in (the observations are built from it).
     """
 
     def __init__(self, cfg: DictConfig, path: str, env) -> None:
         from pathlib import Path
 
-        import torch
         from omegaconf import OmegaConf
 
+        from rfl.learn.checkpoint import CheckpointError, load_checkpoint
         from rfl.learn.observations import ObservationBuilder, position_scale_m, privileged_dim
         from rfl.learn.rollout import make_model
 
         checkpoint = Path(path)
         if checkpoint.is_dir():
-            checkpoint = checkpoint / "checkpoint.pt"
+            final = checkpoint / "policy.pt"
+            checkpoint = final if final.exists() else checkpoint / "checkpoint.pt"
         if not checkpoint.exists():
-            raise ConfigError("policy.path", f"no checkpoint at {checkpoint}")
+            raise ConfigError("policy.path", f"no policy.pt or checkpoint.pt at {checkpoint}")
         run_cfg_path = checkpoint.parent / "config.yaml"
         run_cfg = OmegaConf.load(run_cfg_path) if run_cfg_path.exists() else cfg
         if run_cfg.residual.name != cfg.residual.name:
@@ -98,10 +126,14 @@ class CheckpointPolicy:
                 f"the checkpoint was trained with residual.scale={trained_scale}; "
                 f"evaluate it with the same scale, got {list(cfg.residual.scale)}",
             )
-        state = torch.load(checkpoint, weights_only=False)
+        try:
+            state = load_checkpoint(checkpoint, required=("model",))
+        except CheckpointError as error:
+            raise ConfigError("policy.path", str(error)) from None
+        assert state is not None  # the file exists
         self.env = env
         self.model = make_model(run_cfg, int(env.action_spec().shape[0]))
-        self.model.load_state_dict(state["model"])
+        _load_weights(self.model, state["model"], checkpoint)
         self.model.eval()
         # The run's own observation: its scaling (1.0 for runs made before
         # observation.pos_scale_m existed) and, for a privileged critic, the critic-only

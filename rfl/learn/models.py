@@ -57,6 +57,7 @@ import torch
 from torch import Tensor, nn
 
 from rfl.errors import ConfigError
+from rfl.learn.normalization import ObservationNorm
 
 HIDDEN_GAIN = math.sqrt(2.0)
 """Orthogonal-init gain of every hidden layer (Fig. 4 caption)."""
@@ -270,6 +271,8 @@ class RecurrentActorCritic(ActorCritic):
         lstm_hidden: LSTM state size H.
         init_log_std: initial (state-independent) log standard deviation of every action dim.
         privileged_dim: P, the trailing critic-only entries of ``obs`` (0: none).
+        normalize_observations: normalise ``obs`` by running statistics first
+            (:class:`rfl.learn.normalization.ObservationNorm`, ``model.obs_norm``).
     """
 
     def __init__(
@@ -280,6 +283,7 @@ class RecurrentActorCritic(ActorCritic):
         lstm_hidden: int = 64,
         init_log_std: float = DEFAULT_INIT_LOG_STD,
         privileged_dim: int = 0,
+        normalize_observations: bool = False,
     ) -> None:
         super().__init__()
         for key, value in (
@@ -311,6 +315,7 @@ class RecurrentActorCritic(ActorCritic):
             _init_layer(nn.Linear(hidden, 1), CRITIC_OUT_GAIN),
         )
         self.actor_log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)))
+        self.obs_norm = ObservationNorm(obs_dim, normalize_observations)
 
     def initial_state(self, batch: int) -> State:
         """Zero ``(h, c)``, each (batch, lstm_hidden), on the model's device and dtype."""
@@ -345,6 +350,7 @@ class RecurrentActorCritic(ActorCritic):
         Returns:
             mean (B, A), log_std (B, A), value (B,), new state ``(h, c)``.
         """
+        obs = self.obs_norm(obs)
         h, c = self._reset(state, episode_start)
         lstm = self.lstm
         # One LSTM cell on nn.LSTM's own weights: ~25 us against ~85 us for nn.LSTM's
@@ -377,6 +383,7 @@ class RecurrentActorCritic(ActorCritic):
         Returns:
             mean (T, B, A), log_std (T, B, A), values (T, B).
         """
+        obs = self.obs_norm(obs)
         T = obs.shape[0]
         starts = episode_starts.to(torch.bool)
         x = self.encoder(obs[..., : self.policy_dim])
@@ -428,6 +435,8 @@ class VisionActorCritic(ActorCritic):
         init_log_std: initial log standard deviation of every action dim.
         privileged_dim: P, the trailing critic-only entries of ``state`` (0: none); the
             state latent reads the first ``state_dim - P``, the critic head ``concat(z, rest)``.
+        normalize_observations: normalise ``state`` by running statistics first (pixels are
+            scaled to [0, 1] in any case).
     """
 
     def __init__(
@@ -439,6 +448,7 @@ class VisionActorCritic(ActorCritic):
         hidden: int = 256,
         init_log_std: float = DEFAULT_INIT_LOG_STD,
         privileged_dim: int = 0,
+        normalize_observations: bool = False,
     ) -> None:
         super().__init__()
         for key, value in (
@@ -492,6 +502,7 @@ class VisionActorCritic(ActorCritic):
             _init_layer(nn.Linear(hidden, 1), CRITIC_OUT_GAIN),
         )
         self.actor_log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)))
+        self.obs_norm = ObservationNorm(state_dim, normalize_observations)
 
     def initial_state(self, batch: int) -> State:
         """The empty tuple: the model has no recurrent state."""
@@ -506,7 +517,7 @@ class VisionActorCritic(ActorCritic):
             raise ValueError(f"pixels must end in {self.image_shape}, got {tuple(pixels.shape)}")
         dtype = self.actor_log_std.dtype
         img = pixels.reshape(-1, *self.image_shape).permute(0, 3, 1, 2).to(dtype) / 255.0
-        flat_state = state.reshape(-1, state.shape[-1]).to(dtype)
+        flat_state = self.obs_norm(state.reshape(-1, state.shape[-1]).to(dtype))
         z = torch.cat([self.cnn(img), self.state_encoder(flat_state[:, : self.policy_dim])], dim=-1)
         mean = self.actor_head(z).reshape(*lead, self.action_dim)
         value = self.critic_head(_critic_input(z, flat_state, self.policy_dim)).reshape(*lead)

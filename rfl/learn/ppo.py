@@ -114,42 +114,50 @@ def compute_gae(
 # ----------------------------------------------------------------------------------------
 
 
+ADVANTAGE_EPS = 1e-5
+"""Added to the advantages' std before dividing (Kostrikov's PPO)."""
+
 LR_SCHEDULES = ("constant", "linear")
 """The values of ``algo.lr_schedule`` (:meth:`PPOConfig.learning_rate`)."""
 
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """PPO hyperparameters. The paper gives none; these are the common defaults of
-    continuous-control PPO (Schulman et al. 2017; Andrychowicz et al. 2021, "What matters in
-    on-policy RL"; CleanRL), with the residual setting in mind.
+    """PPO hyperparameters. The paper gives none but names the implementation it used,
+    Kostrikov's pytorch-a2c-ppo-acktr: the defaults are that implementation's MuJoCo command
+    (``--lr 3e-4 --entropy-coef 0 --value-loss-coef 0.5 --ppo-epoch 10 --num-mini-batch 32
+    --gamma 0.99 --gae-lambda 0.95 --use-linear-lr-decay``) and its defaults (clip 0.2, Adam
+    eps 1e-5, max grad norm 0.5, clipped value loss). ``conf/algo/ppo.yaml`` gives each
+    value's source; ``docs/deviations.md`` where rfl differs.
 
     Attributes:
-        gamma: discount; 0.99 fits sparse success rewards over episodes of tens to a few
-            hundred policy steps.
-        gae_lambda: GAE lambda, 0.95 (the usual bias-variance trade-off).
-        clip_epsilon: surrogate clip range, 0.2 (the PPO paper's).
-        entropy_coef: entropy bonus, 0.0: with a state-independent log_std the bonus only
-            inflates exploration noise, which in residual RL perturbs a working controller.
+        gamma: discount, 0.99.
+        gae_lambda: GAE lambda, 0.95.
+        clip_epsilon: surrogate (and value) clip range, 0.2.
+        entropy_coef: entropy bonus, 0.0.
         value_coef: weight of the value loss in the shared-trunk loss, 0.5.
         lr: Adam learning rate, 3e-4 (at the start of training).
-        lr_schedule: ``constant`` (the default), or ``linear``: the learning rate falls
-            linearly from ``lr`` at the first training episode to 0 at the last (by the
+        lr_schedule: ``linear`` (the default, ``--use-linear-lr-decay``): the learning rate
+            falls linearly from ``lr`` at the first training episode to 0 at the last (by the
             training episodes before each update, so a resumed run follows the same
-            schedule), as ``--use-linear-lr-decay`` in Kostrikov's pytorch PPO, the
-            implementation the paper used. Smaller late steps leave a final policy that
-            moves less between updates.
-        adam_eps: Adam epsilon, 1e-5 (CleanRL / OpenAI baselines' PPO).
+            schedule); or ``constant``.
+        adam_eps: Adam epsilon, 1e-5.
         max_grad_norm: global gradient-norm clip, 0.5.
-        epochs: passes over the batch per update, 4: few, since on-policy data go stale.
-        num_minibatches: minibatches per epoch, 4, each a set of whole sequences (columns of
+        epochs: passes over the batch per update, 10.
+        num_minibatches: minibatches per epoch, 32, each a set of whole sequences (columns of
             the (T, B) batch) so that the LSTM replays them from their stored initial
-            states; with fewer sequences than this, one sequence per minibatch.
+            states; with fewer sequences than this (16 episodes per update), one sequence
+            per minibatch, as Kostrikov's recurrent generator, which never splits a sequence.
         normalize_advantages: standardise advantages over the batch's valid steps (once per
             update, over the whole batch: per-minibatch statistics over a few sequences of
             sparse rewards would be noisy).
         target_kl: stop the update after an epoch whose mean approximate KL exceeds this;
             None: never (the clip alone bounds the step).
+        normalize_observations, normalize_returns: Kostrikov's ``VecNormalize``
+            (:mod:`rfl.learn.normalization`), applied by the model and the trainer.
+        clip_value_loss: the value loss is ``max((V - R)^2, (V_clip - R)^2)`` with ``V_clip``
+            the rollout's value moved by at most ``clip_epsilon`` towards ``V`` (Kostrikov's
+            ``use_clipped_value_loss``, on by default there); False: ``(V - R)^2``.
         critic_warmup_episodes: the first 50 finished episodes only the critic learns
             (paper §V): see :meth:`actor_frozen`.
     """
@@ -160,15 +168,16 @@ class PPOConfig:
     entropy_coef: float = 0.0
     value_coef: float = 0.5
     lr: float = 3e-4
-    lr_schedule: str = "constant"
+    lr_schedule: str = "linear"
     adam_eps: float = 1e-5
     max_grad_norm: float = 0.5
-    epochs: int = 4
-    num_minibatches: int = 4
+    epochs: int = 10
+    num_minibatches: int = 32
     normalize_advantages: bool = True
     target_kl: float | None = None
     normalize_observations: bool = True
     normalize_returns: bool = True
+    clip_value_loss: bool = True
     critic_warmup_episodes: int = 50
 
     def __post_init__(self) -> None:
@@ -337,9 +346,10 @@ def ppo_update(
 ) -> dict[str, float]:
     """One PPO update: ``cfg.epochs`` passes over minibatches of whole sequences.
 
-    Loss (means over valid steps):
-    ``-min(r A, clip(r, 1 - eps, 1 + eps) A) + value_coef * 0.5 (V - R)^2 - entropy_coef H``
-    with ``r = exp(log_prob_new - log_prob_old)``.
+    Loss (means over valid steps), as Kostrikov's ``PPO.update``:
+    ``-min(r A, clip(r, 1 - eps, 1 + eps) A) + value_coef * L_V - entropy_coef H`` with
+    ``r = exp(log_prob_new - log_prob_old)`` and ``L_V = max((V - R)^2, (V_clip - R)^2)``
+    (``clip_value_loss``; else ``(V - R)^2``), ``V_clip = V_old + clip(V - V_old, -eps, eps)``.
 
     Critic warm-up (``actor_frozen``, paper §V: "the first 50 episodes only learn the
     critic"): only the critic head (``model.critic_head``) is trained, on the value loss
@@ -361,10 +371,11 @@ def ppo_update(
     """
     valid = batch.valid()
     adv_all = batch.advantages
-    if cfg.normalize_advantages:
+    if cfg.normalize_advantages:  # as Kostrikov's: (A - mean) / (std + 1e-5), unbiased std
         mu = _masked_mean(adv_all, valid)
-        sigma = _masked_mean((adv_all - mu).pow(2), valid).sqrt()
-        adv_all = (adv_all - mu) / (sigma + 1e-8)
+        n = valid.sum()
+        var = ((adv_all - mu).pow(2) * valid).sum() / (n - 1.0).clamp_min(1.0)
+        adv_all = (adv_all - mu) / (var.sqrt() + ADVANTAGE_EPS)
     old_values = batch.returns - batch.advantages
 
     params = list(model.parameters())
@@ -391,7 +402,12 @@ def ppo_update(
                 mean, log_std, values = model.evaluate_sequence(
                     mb.obs, mb.initial_state, mb.episode_starts
                 )
-                value_loss = 0.5 * _masked_mean((values - mb.returns).pow(2), w)
+                value_error = (values - mb.returns).pow(2)
+                if cfg.clip_value_loss:
+                    old = old_values[:, idx]
+                    clipped = old + (values - old).clamp(-cfg.clip_epsilon, cfg.clip_epsilon)
+                    value_error = torch.max(value_error, (clipped - mb.returns).pow(2))
+                value_loss = _masked_mean(value_error, w)
                 log_ratio = log_prob(mean, log_std, mb.actions) - mb.log_probs
                 ratio = log_ratio.exp()
                 surrogate = torch.min(

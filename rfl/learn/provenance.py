@@ -34,6 +34,9 @@ NEUTRAL_ADDED_KEYS: dict[tuple[str, str], object] = {
     ("model", "privileged_critic"): False,
     ("algo", "lr_schedule"): "constant",
     ("model", "noise_hold_steps"): 1,
+    ("algo", "normalize_observations"): False,
+    ("algo", "normalize_returns"): False,
+    ("algo", "clip_value_loss"): False,
 }
 """Keys added after results were recorded, with the value that reproduces the code before
 them bit for bit. At that value a key is left out of the config hash, so that adding it does

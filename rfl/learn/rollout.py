@@ -20,7 +20,7 @@ import multiprocessing as mp
 import os
 import signal
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 import torch
@@ -86,6 +86,29 @@ class EpisodeData:
     extra: dict = field(default_factory=dict)
 
 
+_EPISODE_ARRAYS = ("obs", "pixels", "actions", "log_probs", "values", "rewards")
+
+
+def episode_to_state(episode: EpisodeData) -> dict:
+    """``episode`` as tensors and plain values (for a ``weights_only`` checkpoint)."""
+    state = {f.name: getattr(episode, f.name) for f in fields(EpisodeData)}
+    state["job"] = asdict(episode.job)
+    for name in _EPISODE_ARRAYS:
+        array = state[name]
+        state[name] = None if array is None else torch.from_numpy(np.ascontiguousarray(array))
+    return state
+
+
+def episode_from_state(state: dict) -> EpisodeData:
+    """The inverse of :func:`episode_to_state` (arrays back to numpy, same dtypes)."""
+    values = dict(state)
+    values["job"] = EpisodeJob(**values["job"])
+    for name in _EPISODE_ARRAYS:
+        tensor = values[name]
+        values[name] = None if tensor is None else tensor.numpy()
+    return EpisodeData(**values)
+
+
 def episode_seeds(seed: int, env_id: int, episode: int) -> tuple[int, int]:
     """(hole-pose seed for ``np.random.RandomState``, action-noise seed for torch)."""
     words = np.random.SeedSequence([seed, env_id, episode]).generate_state(2)
@@ -100,6 +123,7 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
     torch.manual_seed(int(cfg.seed))  # parameter initialisation only
     m = cfg.model
     privileged = privileged_dim(cfg)  # the critic-only tail of the state vector
+    normalize = bool(OmegaConf.select(cfg, "algo.normalize_observations", default=False))
     if cfg.observation.name == "vision":
         size = int(cfg.world.camera_size_px)
         return VisionActorCritic(
@@ -110,6 +134,7 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
             hidden=m.vision_hidden,
             init_log_std=m.init_log_std,
             privileged_dim=privileged,
+            normalize_observations=normalize,
         )
     return RecurrentActorCritic(
         STATE_DIM + privileged,
@@ -118,6 +143,7 @@ def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
         lstm_hidden=m.lstm_hidden,
         init_log_std=m.init_log_std,
         privileged_dim=privileged,
+        normalize_observations=normalize,
     )
 
 

@@ -37,6 +37,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from rfl.analysis.results import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
 from rfl.curriculum import make_curriculum
+from rfl.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from rfl.learn.normalization import ReturnNorm
 from rfl.learn.ppo import (
     PPOConfig,
     SequenceBatch,
@@ -46,7 +48,16 @@ from rfl.learn.ppo import (
     set_learning_rate,
 )
 from rfl.learn.provenance import atomic_write_text, config_hash
-from rfl.learn.rollout import EVAL, TRAIN, EpisodeData, EpisodeJob, EpisodePool, make_model
+from rfl.learn.rollout import (
+    EVAL,
+    TRAIN,
+    EpisodeData,
+    EpisodeJob,
+    EpisodePool,
+    episode_from_state,
+    episode_to_state,
+    make_model,
+)
 
 METRICS_COLUMNS = [*METRIC_COLUMNS, "episodes", "faults"]
 """``metrics.csv``: the columns that :mod:`rfl.analysis.results` reads, then the number of
@@ -72,6 +83,22 @@ policy steps learnt from so far, whether only the critic learnt, its learning ra
 units after the update, ``explained_variance`` that of the rollout's values on the update's
 returns, before it)."""
 CHECKPOINT = "checkpoint.pt"
+POLICY_FILE = "policy.pt"
+"""The final policy's weights (with its observation statistics), small and weights-only:
+``{"config_hash", "model"}``; ``policy=checkpoint policy.path=RUN_DIR`` reads it."""
+CHECKPOINT_KEYS = (
+    "config_hash",
+    "model",
+    "optimizer",
+    "curricula",
+    "counters",
+    "rows",
+    "learner_rows",
+    "pending",
+    "return_norm",
+    "torch_rng",
+)
+"""What a resumable checkpoint holds (:meth:`Trainer.save`)."""
 CHECKPOINT_EVERY = 500  # training episodes; also after every evaluation point
 DONE = DONE_FILE
 EVAL_ENV_OFFSET = 1000
@@ -195,6 +222,7 @@ class Trainer:
             raise ConfigError("residual.name", "residual=none has no policy to train")
         self.model = make_model(cfg, self.action_dim)
         self.optimizer = make_optimizer(self.model, self.ppo)
+        self.return_norm = ReturnNorm(self.ppo.gamma, self.ppo.normalize_returns)
         self.curricula = [
             make_curriculum(cfg.curriculum, cfg.uncertainty, env_id)
             for env_id in range(int(self.scale.n_train_envs))
@@ -211,7 +239,12 @@ class Trainer:
         return self.run_dir / CHECKPOINT
 
     def save(self) -> None:
-        """Write the checkpoint atomically, then the tables it holds."""
+        """Write the checkpoint atomically (keeping the previous one), then its tables.
+
+        Tensors and plain values only (:mod:`rfl.learn.checkpoint`): the model (with its
+        observation statistics), optimiser, curricula, counters, table rows, the episodes
+        not yet learnt from, the return statistics and torch's RNG state.
+        """
         state = {
             "config_hash": self.hash,
             "model": self.model.state_dict(),
@@ -220,21 +253,24 @@ class Trainer:
             "counters": self.counters.__dict__.copy(),
             "rows": list(self.rows),
             "learner_rows": list(self.learner_rows),
-            "pending": list(self._pending),
+            "pending": [episode_to_state(e) for e in self._pending],
+            "return_norm": self.return_norm.state_dict(),
             "torch_rng": torch.get_rng_state(),
         }
-        tmp = self.checkpoint_path.with_name(f".{CHECKPOINT}.tmp")
-        torch.save(state, tmp)
-        tmp.replace(self.checkpoint_path)
+        save_checkpoint(state, self.checkpoint_path)
         self._write_tables()
 
     def load(self) -> bool:
-        """Resume from the checkpoint if there is one; returns whether it did."""
-        if not self.checkpoint_path.exists():
+        """Resume from the checkpoint if there is one; returns whether it did.
+
+        Raises:
+            CheckpointError: it belongs to another config, or no generation is readable.
+        """
+        state = load_checkpoint(self.checkpoint_path, required=CHECKPOINT_KEYS)
+        if state is None:
             return False
-        state = torch.load(self.checkpoint_path, weights_only=False)
         if state["config_hash"] != self.hash:
-            raise RuntimeError(
+            raise CheckpointError(
                 f"{self.checkpoint_path} belongs to config {state['config_hash']}, not "
                 f"{self.hash}: use another run directory"
             )
@@ -244,8 +280,9 @@ class Trainer:
             curriculum.load_state_dict(saved)
         self.counters = Counters(**state["counters"])
         self.rows = list(state["rows"])
-        self.learner_rows = list(state.get("learner_rows", []))  # none before learner.csv
-        self._pending = list(state["pending"])
+        self.learner_rows = list(state["learner_rows"])
+        self._pending = [episode_from_state(e) for e in state["pending"]]
+        self.return_norm.load_state_dict(state["return_norm"])
         torch.set_rng_state(state["torch_rng"])
         return True
 
@@ -333,8 +370,8 @@ class Trainer:
             last = next(row for row in reversed(self.rows) if row["split"] == EVAL)
             total = int(self.scale.train_episodes)
             print(
-                f"[rfl.run] {self.run_id} episode {c.train_episodes}/{total}: eval success "
-                f"{last['success_rate']:.2f}, wall {c.wall_s:.0f} s",
+                f"[rfl.run] {self.run_id} eval after {last['episode']}/{total} training "
+                f"episodes: success {last['success_rate']:.2f}, wall {c.wall_s:.0f} s",
                 file=sys.stderr,
                 flush=True,
             )
@@ -400,6 +437,9 @@ class Trainer:
                 c.final_eval_done = True
                 self._record_eval(results, trained_on=c.train_episodes)
                 self.save()
+            if not (self.run_dir / POLICY_FILE).exists():
+                policy = {"config_hash": self.hash, "model": self.model.state_dict()}
+                save_checkpoint(policy, self.run_dir / POLICY_FILE, keep_previous=False)
         finally:
             self.pool.close()
         return pd.DataFrame(self.rows, columns=METRICS_COLUMNS)
@@ -418,7 +458,10 @@ class Trainer:
             c.train_faults_since_eval += int(bool(result.fault))
         c.train_episodes_since_eval += len(train)
         c.train_episodes += len(train)
-        self._pending += [r for r in train if r.policy_steps > 0]
+        for result in train:  # in job order: the return statistics see them one by one
+            if result.policy_steps > 0:
+                result.rewards = self.return_norm.scale_episode(result.rewards)
+                self._pending.append(result)
         if len(self._pending) < int(self.scale.episodes_per_update):
             return
         usable, self._pending = self._pending, []
@@ -436,6 +479,8 @@ class Trainer:
         self.model.train()
         stats = ppo_update(self.model, self.optimizer, batch, self.ppo, frozen, generator=generator)
         self.model.eval()
+        # After the update, which replayed these episodes with the statistics they ran with.
+        self.model.obs_norm.update(torch.from_numpy(np.concatenate([e.obs for e in usable])))
         c.updates += 1
         c.learning_steps += sum(r.policy_steps for r in usable)
         row = {

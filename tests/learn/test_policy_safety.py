@@ -67,7 +67,7 @@ def test_evaluate_a_trained_checkpoint(tmp_path, privileged):
     summary = evaluate(cfg, tmp_path / "eval")
     assert summary["episodes"] == 2 and summary["success_rate"] == 1.0
     if privileged:
-        model = torch.load(run / "checkpoint.pt", weights_only=False)["model"]
+        model = torch.load(run / "checkpoint.pt", weights_only=True)["model"]
         assert model["encoder.0.weight"].shape[1] == STATE_DIM  # the actor's trunk: 12 inputs
         assert model["critic_head.0.weight"].shape[1] == 64 + PRIVILEGED_DIM
     wrong = compose_config(
@@ -78,7 +78,7 @@ def test_evaluate_a_trained_checkpoint(tmp_path, privileged):
     rescaled = compose_config(
         [
             "residual=hybrid",
-            f"residual.scale=[{','.join(['1.0'] * 14)}]",
+            f"residual.scale=[{','.join(['0.1'] * 14)}]",  # within bounds, not the trained scale
             "policy=checkpoint",
             f"policy.path={run}",
         ],

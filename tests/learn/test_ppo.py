@@ -116,8 +116,16 @@ def test_gae_matches_reference_on_random_data() -> None:
 
 
 def test_config_defaults_and_validation() -> None:
-    cfg = PPOConfig()
-    assert (cfg.gamma, cfg.gae_lambda, cfg.clip_epsilon, cfg.epochs) == (0.99, 0.95, 0.2, 4)
+    cfg = PPOConfig()  # Kostrikov's MuJoCo command and his implementation's defaults
+    assert (cfg.gamma, cfg.gae_lambda, cfg.clip_epsilon, cfg.epochs) == (0.99, 0.95, 0.2, 10)
+    assert (cfg.lr, cfg.num_minibatches, cfg.lr_schedule) == (3e-4, 32, "linear")
+    assert (cfg.entropy_coef, cfg.value_coef, cfg.adam_eps, cfg.max_grad_norm) == (
+        0.0,
+        0.5,
+        1e-5,
+        0.5,
+    )
+    assert cfg.clip_value_loss and cfg.normalize_observations and cfg.normalize_returns
     assert cfg.critic_warmup_episodes == 50
     assert cfg.actor_frozen(0) and cfg.actor_frozen(49) and not cfg.actor_frozen(50)
     with pytest.raises(ConfigError, match=r"algo\.gamma"):
@@ -131,7 +139,7 @@ def test_config_defaults_and_validation() -> None:
 
 
 def test_learning_rate_schedules() -> None:
-    constant = PPOConfig(lr=1e-3)
+    constant = PPOConfig(lr=1e-3, lr_schedule="constant")
     assert [constant.learning_rate(p) for p in (0.0, 0.5, 1.0)] == [1e-3] * 3
     linear = PPOConfig(lr=1e-3, lr_schedule="linear")
     assert linear.learning_rate(0.0) == pytest.approx(1e-3)
@@ -179,7 +187,7 @@ def test_update_moves_the_policy_toward_reward() -> None:
     torch.manual_seed(0)
     # Exploration std e^-1 = 0.37: the clipped steps move the mean by about that much.
     model = RecurrentActorCritic(OBS_DIM, 1, hidden=32, lstm_hidden=32, init_log_std=-1.0)
-    cfg = PPOConfig(lr=3e-3)
+    cfg = PPOConfig(lr=3e-3, epochs=4, num_minibatches=4)
     opt = make_optimizer(model, cfg)
     gen = _gen(1)
     mean0, _, _ = _probe(model)
@@ -201,7 +209,8 @@ def test_warmup_updates_only_the_critic() -> None:
     model = RecurrentActorCritic(OBS_DIM, 2, hidden=32, lstm_hidden=32)
     with torch.no_grad():  # a policy that is not all zero, to make the check meaningful
         torch.nn.init.normal_(model.actor_head[2].weight, std=0.5)
-    cfg = PPOConfig(lr=3e-3)
+    # The unclipped value loss: a clipped one moves the values 0.2 an update at most.
+    cfg = PPOConfig(lr=3e-3, epochs=4, num_minibatches=4, clip_value_loss=False)
     opt = make_optimizer(model, cfg)
     gen = _gen(2)
     batch = _bandit_batch(model, 256, gen)
@@ -269,7 +278,7 @@ def _sequence_batch(model: RecurrentActorCritic, gen: torch.Generator) -> Sequen
 def _train(seed: int) -> dict[str, torch.Tensor]:
     torch.manual_seed(seed)
     model = RecurrentActorCritic(OBS_DIM, 2, hidden=16, lstm_hidden=16)
-    cfg = PPOConfig(num_minibatches=3)
+    cfg = PPOConfig(epochs=4, num_minibatches=3)
     opt = make_optimizer(model, cfg)
     gen = _gen(seed)
     for _ in range(2):
@@ -317,3 +326,27 @@ def test_first_epoch_ratio_is_one_and_padding_is_ignored() -> None:
         results.append([p.detach().clone() for p in m.parameters()])
     for p, q in zip(*results, strict=True):
         torch.testing.assert_close(p, q, atol=1e-6, rtol=0)
+
+
+@pytest.mark.parametrize("clip", [True, False])
+def test_the_value_loss_is_kostrikovs_clipped_squared_error(clip: bool) -> None:
+    torch.manual_seed(3)
+    model = RecurrentActorCritic(OBS_DIM, 2, hidden=16, lstm_hidden=16)
+    batch = _sequence_batch(model, _gen(4))
+    with torch.no_grad():
+        _, _, values = model.evaluate_sequence(batch.obs, batch.initial_state, batch.episode_starts)
+    # Rollout values 0.5 below the current ones, targets 1 above: the clip binds.
+    old_values = values - 0.5
+    batch.returns = values + 1.0
+    batch.advantages = batch.returns - old_values
+    cfg = PPOConfig(epochs=1, num_minibatches=1, lr=1e-12, clip_value_loss=clip)
+    metrics = ppo_update(
+        model, make_optimizer(model, cfg), batch, cfg, actor_frozen=False, generator=_gen(5)
+    )
+    w = batch.valid()
+    unclipped = (values - batch.returns).pow(2)
+    clipped_values = old_values + (values - old_values).clamp(-0.2, 0.2)
+    expected = torch.max(unclipped, (clipped_values - batch.returns).pow(2)) if clip else unclipped
+    assert metrics["train/value_loss"] == pytest.approx(float((expected * w).sum() / w.sum()))
+    # (1.0)^2 unclipped, (1.3)^2 with the clipped prediction 0.3 below the current value.
+    assert metrics["train/value_loss"] == pytest.approx(1.69 if clip else 1.0, rel=1e-5)

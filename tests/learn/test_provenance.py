@@ -16,7 +16,9 @@ def _without(cfg, group: str, key: str):
 
 
 def test_a_key_added_at_its_neutral_value_keeps_the_hash_of_configs_recorded_before_it():
-    cfg = compose_config(["residual=hybrid"])
+    # The neutral values: the code before each key existed (some are no longer the default).
+    neutral = [f"{group}.{key}={value}" for (group, key), value in NEUTRAL_ADDED_KEYS.items()]
+    cfg = compose_config(["residual=hybrid", *neutral])
     for group, key in NEUTRAL_ADDED_KEYS:
         assert cfg[group][key] == NEUTRAL_ADDED_KEYS[(group, key)]
         assert config_hash(cfg) == config_hash(_without(cfg, group, key))
@@ -27,12 +29,15 @@ def test_a_key_added_at_its_neutral_value_keeps_the_hash_of_configs_recorded_bef
     [
         "observation.pos_scale_m=0.01",
         "model.privileged_critic=true",
-        "algo.lr_schedule=linear",
+        "algo.lr_schedule=constant",
         "model.noise_hold_steps=10",
+        "algo.normalize_observations=false",
+        "algo.normalize_returns=false",
+        "algo.clip_value_loss=false",
     ],
 )
 def test_a_key_added_at_another_value_changes_the_hash(override):
-    plain = compose_config(["residual=hybrid"])
+    plain = compose_config(["residual=hybrid"])  # defaults: linear, normalisation on
     changed = compose_config(["residual=hybrid", override])
     assert config_hash(plain) != config_hash(changed)
 

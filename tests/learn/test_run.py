@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import torch
 
 from rfl.config import compose_config
 from rfl.learn.trainer import METRICS_COLUMNS
@@ -51,6 +52,7 @@ def test_same_seed_same_metrics_other_seed_differs(tmp_path):
         "curriculum.csv",
         "learner.csv",
         "checkpoint.pt",
+        "policy.pt",
         "DONE",
     ):
         assert (run / name).exists(), name
@@ -58,7 +60,8 @@ def test_same_seed_same_metrics_other_seed_differs(tmp_path):
     assert list(learner["update"]) == list(range(1, len(learner) + 1)) and len(learner) >= 2
     assert learner["actor_frozen"].iloc[0] and not learner["actor_frozen"].iloc[-1]
     assert learner[["approx_kl", "clip_fraction", "std"]].notna().all().all()
-    assert (learner["lr"] == 3e-4).all()  # algo.lr_schedule=constant
+    lr = learner["lr"]  # algo.lr_schedule=linear, the default
+    assert lr.iloc[0] == pytest.approx(3e-4) and lr.is_monotonic_decreasing
     provenance = json.loads((run / "provenance.json").read_text())
     assert provenance["seed"] == 1 and "torch" in provenance["packages"]
     assert set(provenance) >= {"git_commit", "git_dirty", "threads", "platform"}
@@ -141,6 +144,21 @@ def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp
     assert "resuming" in done.stderr
     pd.testing.assert_frame_equal(_metrics(killed), _metrics(reference))
     pd.testing.assert_frame_equal(_learner(killed), _learner(reference))
+    pd.testing.assert_frame_equal(
+        pd.read_csv(killed / "curriculum.csv"), pd.read_csv(reference / "curriculum.csv")
+    )
+    # The normalisation statistics (observations in the model, returns in the trainer)
+    # resumed bit for bit, and the final policy file holds the same weights.
+    resumed, straight = (
+        torch.load(d / "checkpoint.pt", weights_only=True) for d in (killed, reference)
+    )
+    for key, value in straight["model"].items():
+        assert torch.equal(resumed["model"][key], value), key
+    for key, value in straight["return_norm"].items():
+        assert torch.equal(resumed["return_norm"][key], value), key
+    assert float(straight["model"]["obs_norm.count"]) > 1.0
+    policy = torch.load(killed / "policy.pt", weights_only=True)["model"]
+    assert all(torch.equal(policy[k], v) for k, v in straight["model"].items())
     lr = _learner(reference)["lr"]
     assert lr.iloc[0] == pytest.approx(3e-4) and lr.is_monotonic_decreasing and lr.iloc[-1] < 3e-4
     episodes = _metrics(killed).query("split == 'eval'")["episode"]
