@@ -17,7 +17,7 @@ experiment:
       seed: range(0,2)
       variant: effort_b0,joint_feedback_preinsert
     quick:
-      seed: range(0,3)
+      seed: range(0,5)
       variant: effort_b0,effort_b10,effort_b100,effort_strict,joint_feedback_preinsert
     paper:
       seed: range(0,30)

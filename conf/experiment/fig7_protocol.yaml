@@ -11,18 +11,21 @@ curriculum:
   window: 15
   adapt: [ori]
 scale:
+  # The paper's length: about 12 h on the robot at about 3 episodes a minute (§VI), so
+  # 12 x 60 x 3 = 2160 training episodes, at every scale but smoke (experiment.sweeps).
+  train_episodes: ${experiment.sweeps.${scale.name}.train_episodes}
   eval_interval: 100000000   # more than any budget: no evaluation point while it trains
-  zero_shot_episodes: 25
-  final_eval_episodes: 25
+  zero_shot_episodes: 25     # the controller alone at 0.08 rad, before training
+  final_eval_episodes: 25    # the 25 trials at 0.08 rad after training
 experiment:
   name: fig7_protocol
   figure: fig7
   sweep_subdir: seed${seed}
   sweep_dir: fig7_protocol
-  sweeps:
-    smoke: {seed: "range(0,2)"}
-    quick: {seed: "range(0,2)"}
-    paper: {seed: "range(0,2)"}
+  sweeps:  # the paper's 2 seeds; train_episodes feeds scale.train_episodes above
+    smoke: {seed: "range(0,2)", train_episodes: "8"}
+    quick: {seed: "range(0,2)", train_episodes: "2160"}
+    paper: {seed: "range(0,2)", train_episodes: "2160"}
 hydra:
   sweeper:
     params:

@@ -1,11 +1,11 @@
 # @package _global_
 # Fig. 3: joint effort action (RPL) with b=0 controller buffer steps (1 ms each) at the end
-# of move_to_preinsert. The policy also acts in move_to_preinsert, where it must bring the
+# of move_to_preinsert. The policy acts in move_to_preinsert only, where it must bring the
 # peg over the hole it sees; the controller then has b steps to pull it back.
 defaults:
   - override /residual: effort
 residual:
-  states: [move_to_preinsert, search_hole, insertion]
+  states: [move_to_preinsert]   # paper §V-B: the vision policy acts in this state only
   buffer_steps: 0
 variant:
   name: effort_b0

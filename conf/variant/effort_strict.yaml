@@ -4,7 +4,7 @@
 defaults:
   - override /residual: effort
 residual:
-  states: [move_to_preinsert, search_hole, insertion]
+  states: [move_to_preinsert]   # paper §V-B: the vision policy acts in this state only
   buffer_steps: 0
 fsm:
   strict: true

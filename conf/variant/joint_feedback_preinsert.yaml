@@ -1,9 +1,10 @@
 # @package _global_
-# Fig. 3's joint position feedback: the residual offsets the controller's feedback from
-# move_to_preinsert on, so the controller itself moves the peg where the policy wants.
+# Fig. 3's joint position feedback: the residual offsets the controller's feedback in
+# move_to_preinsert (the only state it acts in), so the controller itself moves the peg where
+# the policy wants.
 defaults:
   - override /residual: joint_feedback
 residual:
-  states: [move_to_preinsert, search_hole, insertion]
+  states: [move_to_preinsert]   # paper §V-B: the vision policy acts in this state only
 variant:
   name: joint_feedback

@@ -46,12 +46,22 @@ def test_the_presets_set_what_the_paper_describes():
     assert fig3.residual.name == "effort" and fig3.residual.buffer_steps == 100
     assert fig3.experiment.sweeps.paper.seed == "range(0,30)"
     assert compose_config(["experiment=fig3_vision", "variant=effort_strict"]).fsm.strict
+    assert fig3.uncertainty.eval.ori == 0.0 and fig3.curriculum.name == "fixed"
+    assert fig3.experiment.sweeps.quick.seed == "range(0,5)"
+    for variant in fig3.experiment.sweeps.quick.variant.split(","):
+        # Paper §V-B: the vision policy acts during "Move to pre-insert pose" only.
+        states = compose_config(["experiment=fig3_vision", f"variant={variant}"]).residual.states
+        assert list(states) == ["move_to_preinsert"], variant
     fig7 = compose_config(["experiment=fig7_protocol", "scale=quick"])
     assert fig7.residual.name == "hybrid" and list(fig7.curriculum.adapt) == ["ori"]
     assert fig7.curriculum.window == 15 and fig7.uncertainty.increment.ori == 0.0025
     assert fig7.uncertainty.initial.pos == 0.005 and fig7.uncertainty.initial.ori == 0.015
     assert fig7.uncertainty.eval.ori == 0.08 and fig7.scale.final_eval_episodes == 25
     assert fig7.scale.eval_interval > fig7.scale.train_episodes  # train only
+    # About 12 h on the robot at about 3 episodes a minute, whatever the scale but smoke.
+    assert fig7.scale.train_episodes == 2160 and fig7.controller.name == "adaptive"
+    paper7 = compose_config(["experiment=fig7_protocol", "scale=paper"])
+    assert paper7.scale.train_episodes == 2160
     assert fig7.experiment.sweeps.paper.seed == "range(0,2)"
     fixed = compose_config(["variant=hybrid_fixed"])
     assert fixed.residual.name == "hybrid" and fixed.curriculum.name == "fixed"
