@@ -16,6 +16,7 @@ seed: 0
 episodes: 50      # episodes to run
 trace: false      # write trace.csv: one row per physics step (large: ~4000 rows an episode)
 video: false      # write video.mp4 of the first episode (overview camera, 40 fps)
+video_episodes: 1  # with video=true: record the first N episodes (video.mp4, video_ep1.mp4, ...)
 
 hydra:
   run:

@@ -25,6 +25,27 @@ from rfl.errors import ConfigError
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The ``conf/`` folder of a source checkout (an editable install keeps it next to rfl/)."""
 
+MAX_SEED = 2**32 - 1
+"""numpy's ``RandomState`` (the environment's) takes seeds in [0, 2**32)."""
+MAX_TILT_STD_RAD = 0.25
+"""Largest hole tilt std: 3 std = 0.75 rad (43 deg); a steeper hole meets the peg side-on
+(Table I's largest is 0.15 rad)."""
+UNCERTAINTY_BOUND = {
+    "pos": "m (world.fixture_half_width_m / 3: 3 std of the offset keep the hole within the "
+    "plate's half width of the nominal position, where the peg comes down)",
+    "ori": "rad (3 std = 0.75 rad; Table I's largest std is 0.15 rad)",
+}
+MAX_STIFFNESS = [1.0e4] * 3 + [1.0e3] * 3
+"""Largest Cartesian stiffness, N/m and Nm/rad: libfranka's default is 3000 N/m and
+300 Nm/rad; at 1e4 N/m Table I's 1.5 cm error already asks for 150 N, about what the
+87 Nm joints give at the tcp, and at 1e3 Nm/rad a 0.012 rad tilt asks for the 12 Nm of the
+wrist joints: a stiffer law only saturates the torque limits."""
+MAX_RESIDUAL_FORCE_N = 150.0
+"""Largest residual force scale: what the 87 Nm shoulder joints give at the tcp (~0.6 m)."""
+MAX_RESIDUAL_ANGLE_RAD = 0.5
+"""Largest residual angle scale (joint offset or tcp rotation): 0.5 rad of a shoulder joint
+moves the tcp ~0.3 m, off the 0.2 m plate."""
+
 
 @dataclass
 class StdPair:
@@ -295,6 +316,7 @@ class EvaluateConfig(RflConfig):
     episodes: int = 50
     trace: bool = False
     video: bool = False
+    video_episodes: int = 1
     policy: PolicyConfig = field(default_factory=PolicyConfig)
 
 
@@ -320,10 +342,19 @@ def sweep_subdir(preset: str, override_dirname: str, seed: int) -> str:
     return preset or f"{run_dirname(override_dirname)}/seed{seed}"
 
 
+def default_run_dir(train: bool, figure: str, training_dir: str) -> str:
+    """``hydra.run.dir``'s default: ``training_dir`` for a training run, and
+    ``results/runs/<figure>`` for a preset that only renders (``experiment=table1``), so
+    that it never writes into a training run's directory."""
+    return training_dir if train else f"results/runs/{figure}"
+
+
 def register_configs() -> None:
     """Register the schemas in Hydra's ConfigStore and rfl's resolvers (idempotent)."""
     if not OmegaConf.has_resolver("rfl_subdir"):
         OmegaConf.register_new_resolver("rfl_subdir", sweep_subdir)
+    if not OmegaConf.has_resolver("rfl_run_dir"):
+        OmegaConf.register_new_resolver("rfl_run_dir", default_run_dir)
     cs = ConfigStore.instance()
     cs.store(name="rfl_schema", node=RflConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
@@ -356,6 +387,29 @@ def compose_config(overrides: list[str] | None = None, config_name: str = "confi
         cfg = compose(config_name=config_name, overrides=list(overrides or []))
     validate(cfg)
     return cfg
+
+
+def group_options(group: str) -> list[str]:
+    """The options of config group ``group``: its files ``conf/<group>/<option>.yaml``."""
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def reject_schema_choices(choices: Any) -> None:
+    """Raise :class:`ConfigError` for a group set to its schema (``residual=residual_schema``).
+
+    The schemas are stored in their groups so that the option files can extend them, which
+    makes Hydra accept them as options; they hold only the schema's defaults.
+
+    Args:
+        choices: ``hydra.runtime.choices``, group -> chosen option.
+    """
+    for group, option in dict(choices or {}).items():
+        if isinstance(option, str) and option.endswith("_schema") and "/" not in str(group):
+            raise ConfigError(
+                str(group),
+                f"'{option}' is the group's schema, not an option; options: "
+                f"{', '.join(group_options(str(group)))}",
+            )
 
 
 def _positive(cfg: Any, key: str) -> float:
@@ -393,12 +447,18 @@ def reject_added_keys(cfg: DictConfig, prefix: str = "") -> None:
 def validate(cfg: DictConfig) -> None:
     """Check ranges and geometry; raise :class:`ConfigError` naming the first bad key."""
     reject_added_keys(cfg)
+    if not 0 <= cfg.seed <= MAX_SEED:
+        raise ConfigError("seed", f"must be in [0, {MAX_SEED}], got {cfg.seed}")
+    plate_m = OmegaConf.select(cfg, "world.fixture_half_width_m")
+    limits = {"pos": plate_m / 3 if plate_m else math.inf, "ori": MAX_TILT_STD_RAD}
     for group in ("initial", "eval", "increment"):
         for axis in ("pos", "ori"):
             key = f"uncertainty.{group}.{axis}"
             value = OmegaConf.select(cfg, key)
             if value is None or not math.isfinite(value) or value < 0:
                 raise ConfigError(key, f"a standard deviation must be >= 0, got {value!r}")
+            if value > limits[axis]:
+                raise ConfigError(key, f"must be <= {limits[axis]:.4g} {UNCERTAINTY_BOUND[axis]}")
     for key in (
         "world.peg_diameter_m",
         "world.peg_length_m",
@@ -432,11 +492,20 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError("world.bore_sectors", f"must be a multiple of 4, got {w.bore_sectors}")
     if len(w.hole_nominal_pos_m) != 3:
         raise ConfigError("world.hole_nominal_pos_m", "must be [x, y, z] in m")
+    from rfl.sim.contact import SOLREF
+
+    if w.physics_timestep_s > SOLREF[0] / 2:
+        raise ConfigError(
+            "world.physics_timestep_s",
+            f"must be <= {SOLREF[0] / 2} s: the contacts' {SOLREF[0]} s time constant "
+            f"(rfl/sim/contact.py) needs 2 steps to be stable, got {w.physics_timestep_s}",
+        )
     ratio = w.control_timestep_s / w.physics_timestep_s
-    if abs(ratio - round(ratio)) > 1e-6:
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 2:
         raise ConfigError(
             "world.control_timestep_s",
-            f"must be a whole multiple of world.physics_timestep_s, got ratio {ratio}",
+            f"must be a whole multiple (2 or more) of world.physics_timestep_s "
+            f"({w.physics_timestep_s} s), got ratio {ratio:.4g}",
         )
     _validate_controller(cfg)
     _validate_fsm(cfg)
@@ -466,6 +535,24 @@ def _validate_controller(cfg: DictConfig) -> None:
         raise ConfigError("controller.filter_time_constant_s", "must be >= 0")
     for key in AdaptiveParams.__dataclass_fields__:
         _validate_vector(cfg, f"controller.adaptation.{key}", 6)
+    for key in ("controller.stiffness", "controller.adaptation.k_max", "fsm.stiffness_free"):
+        _validate_stiffness(cfg, key, OmegaConf.select(cfg, key))
+    for key, axis in (("stiffness_search_xy", 0), ("stiffness_insert_xy", 0)):
+        _validate_stiffness(cfg, f"fsm.{key}", [cfg.fsm[key]], axis)
+    _validate_stiffness(cfg, "fsm.stiffness_insert_rot", [cfg.fsm.stiffness_insert_rot], 3)
+
+
+def _validate_stiffness(cfg: Any, key: str, values: Any, first_axis: int = 0) -> None:
+    """Entries of a Cartesian stiffness (axes from ``first_axis``) within :data:`MAX_STIFFNESS`."""
+    for i, value in enumerate(list(values)[: 6 - first_axis]):
+        bound = MAX_STIFFNESS[first_axis + i]
+        if not value <= bound:
+            unit = "N/m" if first_axis + i < 3 else "Nm/rad"
+            raise ConfigError(
+                key,
+                f"entry {first_axis + i} is {value:g} {unit}: must be <= {bound:g} {unit} "
+                "(stiffer only saturates the robot's torque limits)",
+            )
 
 
 def _validate_fsm(cfg: DictConfig) -> None:
@@ -521,6 +608,13 @@ def _validate_residual(cfg: DictConfig) -> None:
         raise ConfigError("residual.name", f"unknown mode '{r.name}'; modes: {sorted(MODES)}")
     dim = MODES[r.name].__new__(MODES[r.name]).dim
     _validate_vector(cfg, "residual.scale", dim)
+    for i, (value, (bound, why)) in enumerate(
+        zip(r.scale, residual_scale_bounds(r.name, cfg.world.fixture_half_width_m), strict=True)
+    ):
+        if value > bound:
+            raise ConfigError("residual.scale", f"entry {i} is {value:g}: must be <= {why}")
+    if r.name != "none" and len(r.states) == 0:
+        raise ConfigError("residual.states", "the policy must act in at least one state")
     labels = {s.label for s in ACTIVE_STATES}
     for state in r.states:
         if state not in labels:
@@ -529,6 +623,34 @@ def _validate_residual(cfg: DictConfig) -> None:
             )
     if r.buffer_steps < 0:
         raise ConfigError("residual.buffer_steps", f"must be >= 0, got {r.buffer_steps}")
+
+
+def residual_scale_bounds(mode: str, plate_half_width_m: float) -> list[tuple[float, str]]:
+    """The largest scale of each action dimension of residual ``mode``, and why.
+
+    Joint torques: the Franka's limits (87 Nm joints 1-4, 12 Nm joints 5-7); forces:
+    :data:`MAX_RESIDUAL_FORCE_N`; moments about the tcp: the wrist's 12 Nm; angles:
+    :data:`MAX_RESIDUAL_ANGLE_RAD`; tcp offsets: the plate's half width (m).
+    """
+    from rfl.residual import MODES
+    from rfl.sim.panda import TORQUE_LIMITS_NM
+
+    units = MODES[mode].__new__(MODES[mode]).units
+    torques = units[:7] == ["Nm"] * 7
+    bounds = []
+    for i, unit in enumerate(units):
+        if torques and i < 7:
+            limit = float(TORQUE_LIMITS_NM[i])
+            bounds.append((limit, f"{limit:g} Nm, joint {i + 1}'s torque limit"))
+        elif unit == "Nm":
+            bounds.append((float(TORQUE_LIMITS_NM[-1]), "12 Nm, the wrist joints' limit"))
+        elif unit == "N":
+            bounds.append((MAX_RESIDUAL_FORCE_N, f"{MAX_RESIDUAL_FORCE_N:g} N at the tcp"))
+        elif unit == "rad":
+            bounds.append((MAX_RESIDUAL_ANGLE_RAD, f"{MAX_RESIDUAL_ANGLE_RAD:g} rad"))
+        else:  # m
+            bounds.append((plate_half_width_m, f"{plate_half_width_m:g} m, half the plate"))
+    return bounds
 
 
 def _validate_learning(cfg: DictConfig) -> None:
@@ -541,14 +663,17 @@ def _validate_learning(cfg: DictConfig) -> None:
         "eval_interval",
         "eval_episodes",
         "zero_shot_episodes",
+        "final_eval_episodes",
         "n_train_envs",
         "n_eval_envs",
+        "episodes_per_update",
     ):
         if OmegaConf.select(cfg, f"scale.{key}") < 1:
             raise ConfigError(f"scale.{key}", f"must be >= 1, got {sc[key]}")
     for key in ("critic_warmup_episodes", "workers"):
         if OmegaConf.select(cfg, f"scale.{key}") < 0:
             raise ConfigError(f"scale.{key}", f"must be >= 0, got {sc[key]}")
+    _validate_budget(sc)
     for key in ("hidden", "lstm_hidden", "latent", "vision_hidden", "noise_hold_steps"):
         if OmegaConf.select(cfg, f"model.{key}") < 1:
             raise ConfigError(f"model.{key}", "must be >= 1")
@@ -556,6 +681,30 @@ def _validate_learning(cfg: DictConfig) -> None:
 
     values = {k: v for k, v in OmegaConf.to_container(cfg.algo).items() if k != "name"}
     PPOConfig(**values)  # raises ConfigError("algo.<key>", ...)
+
+
+def _validate_budget(sc: DictConfig) -> None:
+    """The training budget splits into whole rounds of ``n_train_envs`` episodes (one per
+    training env, rfl/learn/trainer.py): 3 envs on 8 episodes would train 9 ("episode 9/8");
+    an update needs at most the whole budget; evaluation envs each get an episode."""
+    if sc.n_train_envs > sc.train_episodes or sc.train_episodes % sc.n_train_envs:
+        raise ConfigError(
+            "scale.n_train_envs",
+            f"must divide scale.train_episodes ({sc.train_episodes}): each round trains one "
+            f"episode per env, got {sc.n_train_envs}",
+        )
+    if sc.episodes_per_update > sc.train_episodes:
+        raise ConfigError(
+            "scale.episodes_per_update",
+            f"must be <= scale.train_episodes ({sc.train_episodes}), or the policy never "
+            f"learns; got {sc.episodes_per_update}",
+        )
+    most = max(sc.eval_episodes, sc.zero_shot_episodes, sc.final_eval_episodes)
+    if sc.n_eval_envs > most:
+        raise ConfigError(
+            "scale.n_eval_envs",
+            f"must be <= the largest evaluation ({most} episodes), got {sc.n_eval_envs}",
+        )
 
 
 def _attribute_docs(schema: type) -> dict[str, str]:

@@ -280,3 +280,95 @@ def test_the_model_schemas_initial_log_std_is_the_models_default():
     for cls in (RecurrentActorCritic, VisionActorCritic):
         default = inspect.signature(cls).parameters["init_log_std"].default
         assert default == ModelConfig().init_log_std
+
+
+# ---- physical bounds and budgets (issue: absurd values passed silently) -----------------
+
+HYBRID_1E9 = "residual.scale=[" + ",".join(["1e9"] * 14) + "]"
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key", "says"),
+    [
+        (["seed=-1"], "seed", "[0, 4294967295]"),
+        (["seed=4294967296"], "seed", "[0, 4294967295]"),
+        (["residual.states=[]"], "residual.states", "at least one state"),
+        (["scale.final_eval_episodes=0"], "scale.final_eval_episodes", ">= 1"),
+        (["scale.episodes_per_update=0"], "scale.episodes_per_update", ">= 1"),
+        (["scale.episodes_per_update=9"], "scale.episodes_per_update", "never learns"),
+        (["scale.n_train_envs=100000"], "scale.n_train_envs", "must divide"),
+        (["scale.n_train_envs=3"], "scale.n_train_envs", "must divide"),
+        (["scale.n_eval_envs=5"], "scale.n_eval_envs", "largest evaluation"),
+        (["uncertainty.eval.pos=10"], "uncertainty.eval.pos", "fixture_half_width_m / 3"),
+        (["uncertainty.initial.pos=0.034"], "uncertainty.initial.pos", "0.03333 m"),
+        (["uncertainty.eval.ori=0.3"], "uncertainty.eval.ori", "0.25 rad"),
+        ([HYBRID_1E9], "residual.scale", "87 Nm, joint 1's torque limit"),
+        (
+            ["residual=effort", "residual.scale=[15,15,15,15,13,3,3]"],
+            "residual.scale",
+            "entry 4 is 13: must be <= 12 Nm",
+        ),
+        (["residual=wrench", "residual.scale=[1e30,30,30,10,10,10]"], "residual.scale", "150 N"),
+        (["residual=wrench", "residual.scale=[30,30,30,13,10,10]"], "residual.scale", "12 Nm"),
+        (
+            ["residual=joint_feedback", "residual.scale=[0.6,0.05,0.05,0.05,0.15,0.15,0.15]"],
+            "residual.scale",
+            "0.5 rad",
+        ),
+        (
+            ["residual=pose_feedback", "residual.scale=[0.2,0.03,0.03,0.15,0.15,0.15]"],
+            "residual.scale",
+            "0.1 m, half the plate",
+        ),
+        (
+            ["controller.stiffness=[1e12,1e12,1e12,60,60,60]"],
+            "controller.stiffness",
+            "<= 10000 N/m",
+        ),
+        (["controller.stiffness=[1500,1500,1500,60,60,2000]"], "controller.stiffness", "Nm/rad"),
+        (
+            ["controller.adaptation.k_max=[2e4,3000,3000,150,150,150]"],
+            "controller.adaptation.k_max",
+            "N/m",
+        ),
+        (["fsm.stiffness_search_xy=1e6"], "fsm.stiffness_search_xy", "N/m"),
+        (["world.physics_timestep_s=0.025"], "world.physics_timestep_s", "0.002 s"),
+        (
+            ["world.physics_timestep_s=0.002", "world.control_timestep_s=0.002"],
+            "world.control_timestep_s",
+            "2 or more",
+        ),
+    ],
+)
+def test_absurd_values_are_bounded_by_physical_limits_naming_the_key(overrides, key, says):
+    with pytest.raises(ConfigError) as info:
+        compose_config(overrides)
+    assert info.value.key == key
+    assert says in str(info.value), str(info.value)
+
+
+def test_every_shipped_option_lies_within_the_bounds():
+    # The bounds leave every shipped group option and preset valid (composed above too).
+    for residual in ("effort", "wrench", "joint_feedback", "pose_feedback", "hybrid", "scratch"):
+        compose_config([f"residual={residual}"])
+    for scale in ("smoke", "quick", "paper"):
+        for experiment in ("fig3_vision", "fig5_contact", "fig7_protocol"):
+            compose_config([f"scale={scale}", f"experiment={experiment}"])
+
+
+def test_the_residual_scale_bounds_follow_the_robots_torque_limits():
+    from rfl.config import residual_scale_bounds
+    from rfl.sim.panda import TORQUE_LIMITS_NM
+
+    bounds = [b for b, _ in residual_scale_bounds("hybrid", 0.1)]
+    assert bounds[:7] == list(TORQUE_LIMITS_NM) == [87.0] * 4 + [12.0] * 3
+    assert bounds[7:] == [0.5] * 7
+
+
+def test_a_schema_is_not_an_option():
+    from rfl.config import reject_schema_choices
+
+    reject_schema_choices({"residual": "hybrid", "hydra/launcher": "rfl_local"})
+    with pytest.raises(ConfigError) as info:
+        reject_schema_choices({"residual": "residual_schema"})
+    assert info.value.key == "residual" and "hybrid" in str(info.value)
