@@ -60,13 +60,19 @@ def config_hash(cfg: DictConfig) -> str:
     changes it, except those that do not change a run's results: ``scale.workers`` (tested),
     the labels ``variant`` and ``experiment`` (the preset that swept it) and the test hook
     ``inject_faults.crash_seeds`` (a run it touches never finishes), and the keys of
-    :data:`NEUTRAL_ADDED_KEYS` at their neutral value.
+    :data:`NEUTRAL_ADDED_KEYS` at their neutral value. A preset that only renders
+    (``experiment.train`` false: ``table1``) hashes apart from every training run, so its
+    marker never passes for a finished training run in the same directory. A run's
+    identity is this hash and the seed (:mod:`rfl.sweep.supersede`).
     """
     container = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(container, dict)
+    experiment = container.get("experiment")
     container = {
         k: v for k, v in container.items() if k not in ("seed", "variant", "experiment", "hydra")
     }
+    if isinstance(experiment, dict) and experiment.get("train") is False:
+        container["render_only"] = experiment.get("figure")  # not a training run's hash
     if isinstance(container.get("scale"), dict):
         container["scale"] = {k: v for k, v in container["scale"].items() if k != "workers"}
     if isinstance(container.get("inject_faults"), dict):

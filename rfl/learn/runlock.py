@@ -3,7 +3,10 @@
 Two processes training into one directory (a sweep relaunched while its first launch still
 runs, a Slurm job submitted twice) would interleave their checkpoints and tables. The run
 holds an exclusive ``flock`` on ``<run_dir>/.lock`` from before it touches anything until it
-ends; a second process fails at once with a message naming the holder. The kernel releases
+ends; a second process fails at once with a message naming the holder, before it has
+written anything there (``rfl.run`` writes its records only once it holds the lock). A
+directory that cannot be written (permissions, a read-only mount) fails with
+:class:`RunDirReadOnlyError` (``rfl.run`` still skips a finished run there). The kernel releases
 the lock when its holder dies, even by SIGKILL, so a killed run resumes without clean-up.
 The file itself stays (removing it would race with a process about to lock it). On a file
 system without ``flock`` (some Lustre mounts: ``noflock``) the run warns and goes on
@@ -21,12 +24,21 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from rfl.errors import RunDirError
+
 LOCK = ".lock"
 _UNSUPPORTED = frozenset({errno.ENOLCK, errno.ENOSYS, errno.EOPNOTSUPP, errno.EINVAL})
 
 
-class RunInUseError(RuntimeError):
+_READ_ONLY = frozenset({errno.EACCES, errno.EPERM, errno.EROFS})
+
+
+class RunInUseError(RunDirError, RuntimeError):
     """Another live process holds the run directory's lock."""
+
+
+class RunDirReadOnlyError(RunDirError, PermissionError):
+    """The run directory (or its lock file) cannot be created or written."""
 
 
 @contextmanager
@@ -35,9 +47,19 @@ def run_lock(run_dir: Path) -> Iterator[None]:
 
     Raises:
         RunInUseError: another process holds it (the message names its host and pid).
+        RunDirReadOnlyError: the directory or its lock file cannot be created or written.
     """
     path = Path(run_dir) / LOCK
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        Path(run_dir).mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as error:
+        if error.errno not in _READ_ONLY:
+            raise
+        raise RunDirReadOnlyError(
+            f"cannot write in {run_dir} ({error.strerror}: {error.filename}): make it "
+            f"writable or choose another hydra.run.dir"
+        ) from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

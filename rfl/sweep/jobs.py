@@ -54,15 +54,21 @@ class SweepJob:
     sweep_config: DictConfig
     label: str = ""
     """The overrides that tell this job from the sweep's others (e.g. ``seed=3``)."""
+    seed: int | None = None
+    """The job's seed (its marker must name it); None: any."""
 
     def has_checkpoint(self) -> bool:
         """Whether the run directory holds a checkpoint (the job will resume from it)."""
         return (self.run_dir / CHECKPOINT).is_file()
 
     def is_finished(self) -> bool:
-        """Whether the run directory holds a completion marker for this very config."""
-        marker = self.run_dir / DONE
-        return marker.is_file() and marker.read_text().strip() == self.config_hash
+        """Whether the run directory holds a completion marker for this very config and seed."""
+        from rfl.sweep.supersede import read_marker, recorded_identity
+
+        marker = read_marker(self.run_dir / DONE)
+        if marker is None or marker[0] != self.config_hash:
+            return False
+        return self.seed is None or recorded_identity(self.run_dir)[1] in (None, self.seed)
 
     def job_return(self, status: JobStatus, value: object = None) -> JobReturn:
         """A Hydra :class:`JobReturn` for this job (``value``: the exception if it failed)."""
@@ -101,7 +107,10 @@ def plan_jobs(
 
     jobs = []
     for offset, overrides in enumerate(job_overrides):
-        sweep_config = hydra_context.config_loader.load_sweep_config(config, list(overrides))
+        try:
+            sweep_config = hydra_context.config_loader.load_sweep_config(config, list(overrides))
+        except Exception as error:  # a job's override names no option or key: one line
+            _raise_job_error(error, overrides)
         with open_dict(sweep_config.hydra.job):
             sweep_config.hydra.job.num = first_index + offset
         HydraConfig.instance().set_config(sweep_config)
@@ -109,7 +118,7 @@ def plan_jobs(
         task_cfg = sweep_config.copy()
         with open_dict(task_cfg):
             task_cfg.pop("hydra")
-        _validate_job(task_cfg, overrides)
+        _validate_job(task_cfg, overrides, sweep_config.hydra.runtime.choices)
         jobs.append(
             SweepJob(
                 index=first_index + offset,
@@ -117,23 +126,67 @@ def plan_jobs(
                 run_dir=run_dir,
                 config_hash=config_hash(task_cfg),
                 sweep_config=sweep_config,
+                seed=int(task_cfg.seed),
             )
         )
     HydraConfig.instance().set_config(config)
     _label_jobs(jobs)
+    write_plan(Path(str(config.hydra.sweep.dir)), jobs)
     return jobs
 
 
-def _validate_job(task_cfg: DictConfig, overrides: list[str]) -> None:
+PLAN = "sweep_plan.json"
+"""Every run a sweep was launched for (all its launches), in its directory: ``rfl.collect``
+finds a planned run that is absent (a missing last seed has no gap to show it)."""
+
+
+def write_plan(sweep_dir: Path, jobs: list[SweepJob]) -> Path:
+    """Add the jobs' run directories and seeds to ``sweep_dir/sweep_plan.json``."""
+    import json
+
+    from rfl.learn.provenance import atomic_write_text
+
+    path = sweep_dir / PLAN
+    try:
+        planned = json.loads(path.read_text()).get("runs", {})
+    except (OSError, ValueError, AttributeError):
+        planned = {}
+    for job in jobs:
+        try:
+            key = job.run_dir.relative_to(sweep_dir).as_posix()
+        except ValueError:
+            continue  # a run outside the sweep directory is not the sweep's to collect
+        planned[key] = {"seed": job.seed, "overrides": list(job.overrides)}
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps({"runs": planned}, indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def _raise_job_error(error: Exception, overrides: list[str]) -> None:
+    """Raise a config error of a sweep job as a :class:`ConfigError` naming the job."""
+    from rfl.errors import ConfigError, as_config_error
+
+    converted = as_config_error(error)
+    if converted is None:
+        raise error
+    job = " ".join(filter_overrides(overrides))
+    raise ConfigError(converted.key, f"{converted.reason} (sweep job: {job})") from None
+
+
+def _validate_job(task_cfg: DictConfig, overrides: list[str], choices: object = None) -> None:
     """``rfl.config.validate`` for one job; the error names the key and the job."""
-    from rfl.config import validate
+    from rfl.config import reject_schema_choices, validate
     from rfl.errors import ConfigError
 
     try:
+        reject_schema_choices(choices)
         validate(task_cfg)
+        if task_cfg.experiment.train and task_cfg.residual.name == "none":
+            from rfl.run import check_trainable
+
+            check_trainable(task_cfg)
     except ConfigError as error:
-        job = " ".join(filter_overrides(overrides))
-        raise ConfigError(error.key, f"{error.reason} (sweep job: {job})") from None
+        _raise_job_error(error, overrides)
 
 
 def _label_jobs(jobs: list[SweepJob]) -> None:

@@ -7,6 +7,7 @@ job; the others unit-test the bookkeeping of :mod:`rfl.sweep.jobs` and :mod:`rfl
 from __future__ import annotations
 
 import io
+import json
 import os
 import re
 import signal
@@ -136,6 +137,11 @@ def test_a_sweep_survives_failed_jobs_skips_finished_ones_and_reruns_changed_one
     assert "FAILED jobs (2)" in first.stderr
     assert str(runs / "seed1") in summary and str(runs / "seed1" / "job.log") in summary
     assert "killed by SIGKILL" in summary
+    # The plan: every run the sweep was launched for (rfl.collect finds one that is absent).
+    plan = json.loads((sweep / "sweep_plan.json").read_text())["runs"]
+    assert {run: entry["seed"] for run, entry in plan.items()} == {
+        f"fixed/seed{s}": s for s in range(4)
+    }
     for seed in (0, 2):
         assert (runs / f"seed{seed}" / "DONE").is_file()
         assert (runs / f"seed{seed}" / "metrics.csv").is_file()
@@ -169,17 +175,20 @@ def test_a_sweep_survives_failed_jobs_skips_finished_ones_and_reruns_changed_one
     assert all(stamp(runs / f"seed{s}" / "job.log") == logs[s] for s in (0, 1, 2))
 
     # 4. A changed value in the same run dir: the job reruns; the old run is kept aside.
-    old_hash = before[0][0].strip()
+    old_hash, old_seed = before[0][0].split()[0], before[0][0].split()[2]
+    assert old_seed == "0"  # DONE: the config hash, then the seed
     assert old_hash == config_hash(compose_config(TINY))
     fourth, _ = run_sweep(sweep, "seed=0", "algo.lr=0.001")
     assert fourth.returncode == 0, (fourth.stdout + fourth.stderr)[-3000:]
     assert "finished before (DONE); skipped" not in fourth.stderr
-    new_hash = (runs / "seed0" / "DONE").read_text().strip()
+    new_hash = (runs / "seed0" / "DONE").read_text().split()[0]
     assert new_hash == config_hash(compose_config([*TINY, "algo.lr=0.001"])) != old_hash
     old_run = runs / ".superseded" / f"seed0-{old_hash}"
-    assert (old_run / "DONE").read_text().strip() == old_hash
+    assert (old_run / "DONE").read_text().split()[0] == old_hash
     assert (old_run / "metrics.csv").is_file() and (old_run / "checkpoint.pt").is_file()
-    assert "the config changed: moved the old run" in (runs / "seed0" / "job.log").read_text()
+    # The message names the key that changed.
+    log = (runs / "seed0" / "job.log").read_text()
+    assert "the config changed (algo.lr 0.0003 -> 0.001): moved the old run" in log
     assert stamp(runs / "seed2" / "DONE") == before[2]  # not part of this sweep
 
 
@@ -364,27 +373,48 @@ def test_progress_from_rate_counts_time_so_far_per_job_ended(monkeypatch):
     assert progress.line().endswith(", ETA 3m00s")
 
 
-def test_a_bad_value_fails_the_sweep_before_any_job_runs(tmp_path):
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (
+            ["seed=0,1", "scale.train_episodes=0"],
+            "error: config key 'scale.train_episodes': must be >= 1, got 0 (sweep job: seed=0 "
+            "scale.train_episodes=0)",
+        ),
+        (
+            ["algo.gamma=0.99,1.5"],
+            "error: config key 'algo.gamma': must be in (0, 1], got 1.5 (sweep job: "
+            "algo.gamma=1.5)",
+        ),
+        (
+            ["residual=hybrid,hybird"],
+            "error: config key 'residual': no option 'hybird'; options: effort, hybrid, "
+            "joint_feedback, none, pose_feedback, scratch, wrench (sweep jobs with "
+            "residual=hybird)",
+        ),
+        (
+            ["residual=hybrid,residual_schema"],
+            "error: config key 'residual': 'residual_schema' is the group's schema, not an "
+            "option; options: effort, hybrid, joint_feedback, none, pose_feedback, scratch, "
+            "wrench (sweep job: residual=residual_schema)",
+        ),
+    ],
+)
+def test_a_bad_value_fails_the_sweep_before_any_job_runs(tmp_path, overrides, message):
+    """Exit 2, one line naming the key and the job, no traceback."""
     sweep = tmp_path / "sweep"
     done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rfl.run",
-            "-m",
-            "seed=0,1",
-            "scale.train_episodes=0",
-            f"hydra.sweep.dir={sweep}",
-        ],
+        [sys.executable, "-m", "rfl.run", "-m", *overrides, f"hydra.sweep.dir={sweep}"],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=120,
     )
-    assert done.returncode != 0
-    assert "config key 'scale.train_episodes': must be >= 1" in done.stderr
-    assert "sweep job: seed=0" in done.stderr
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == message
+    assert "Traceback" not in done.stdout + done.stderr
     assert not list(sweep.rglob("job.log"))  # no job was started
+    assert not (sweep / "sweep_plan.json").exists()
 
 
 def test_a_resumed_job_counts_for_the_eta_only_until_a_whole_job_has_ended():
