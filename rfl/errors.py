@@ -38,6 +38,13 @@ class RunDirError(RflError):
     """
 
 
+class CheckpointError(RflError):
+    """A checkpoint cannot be written or read; the message names the file and what to do.
+
+    ``rfl.run`` prints it as one line and exits 1.
+    """
+
+
 CONFIG_ERROR_EXIT = 2
 RUN_ERROR_EXIT = 1
 _MARK = "RFL_SET_HYDRA_FULL_ERROR"

@@ -45,7 +45,7 @@ from omegaconf import DictConfig, OmegaConf
 
 import rfl  # noqa: F401  (headless GL before mujoco)
 from rfl.config import CONF_DIR, group_options, register_configs, reject_schema_choices, validate
-from rfl.errors import ConfigError, RunDirError, config_error_line, run_app
+from rfl.errors import CheckpointError, ConfigError, RunDirError, config_error_line, run_app
 
 GROUP_HELP: dict[str, str] = {
     "residual": "how the policy joins the controller (paper Eqs. 1-5); none: no policy",
@@ -275,7 +275,7 @@ def main(cfg: DictConfig) -> None:
             render_only(cfg, run_dir, overrides)
             return
         metrics = train(cfg, run_dir, overrides=overrides)
-    except RunDirError as error:
+    except (RunDirError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(1)
     except OSError as error:

@@ -19,11 +19,9 @@ from typing import Any
 
 import torch
 
-from rfl.errors import RflError
+from rfl.errors import CheckpointError
 
-
-class CheckpointError(RflError):
-    """A checkpoint cannot be written or read; the message names the file and what to do."""
+__all__ = ["CheckpointError", "load_checkpoint", "previous_path", "save_checkpoint"]
 
 
 def previous_path(path: Path) -> Path:

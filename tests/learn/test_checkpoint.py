@@ -141,3 +141,24 @@ def test_episode_data_round_trips_through_a_weights_only_checkpoint(tmp_path):
         np.testing.assert_array_equal(getattr(back, name), getattr(episode, name))
         assert getattr(back, name).dtype == getattr(episode, name).dtype
     assert (back.success, back.policy_steps, back.physics_steps) == (True, 2, 6000)
+
+
+@pytest.mark.slow
+def test_rfl_run_with_no_usable_checkpoint_exits_1_with_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.pt").write_bytes(b"")  # e.g. a disk that filled as it was written
+    done = subprocess.run(
+        [sys.executable, "-m", "rfl.run", "residual=hybrid", f"hydra.run.dir={run}"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+        timeout=300,
+    )
+    assert done.returncode == 1, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "checkpoint.pt" in errors[0] and "start the run again" in errors[0]
