@@ -102,6 +102,7 @@ class InsertionTask(PegInHoleTask):
         self.success = False
         self._trace = np.zeros((0, loop.N_TRACE))
         self._trace_row = 0
+        self._kernel = None  # loop.run_period's compiled entry point, after the first call
         # The policy's observations come from rfl.learn.observations, not from composer's
         # observables, whose per-step update cost ~16% of a composer step.
         for entity in (self.panda, self.peg):
@@ -215,7 +216,7 @@ class InsertionTask(PegInHoleTask):
         c = self.command
         v = self._views
         state = int(self.fsm.state)
-        status, done, self._trace_row = loop.run_period(
+        args = (
             self._model_ptr,
             self._data_ptr,
             v["qpos"],
@@ -246,6 +247,11 @@ class InsertionTask(PegInHoleTask):
             self._trace_row,
             state,
         )
+        if self._kernel is None:  # the first call resolves the types, later ones skip that
+            status, done, self._trace_row = loop.run_period(*args)
+            self._kernel = loop.entry_point(loop.run_period, args)
+        else:
+            status, done, self._trace_row = self._kernel(*args)
         self.state_steps[state] += done
         if status != loop.STATUS_OK:
             self.fault = {

@@ -75,6 +75,20 @@ TRACE_COLUMNS = (
 N_TRACE = len(TRACE_COLUMNS)
 
 
+def entry_point(dispatcher, args: tuple):
+    """The compiled code of the numba ``dispatcher`` for the types of ``args``, callable as
+    ``entry(*args)`` without the dispatcher's type resolution (~13 us a call here, most of
+    it the controller's named tuple of arrays; the compiled code is the same).
+
+    Call it only with arguments of the same types as ``args`` (the same kinds of arrays,
+    ints and floats): it converts them as that signature says, without checking. Falls back
+    to the dispatcher where no compiled overload matches.
+    """
+    key = tuple(numba.typeof(a) for a in args)
+    compiled = dispatcher.overloads.get(key)
+    return dispatcher if compiled is None else compiled.entry_point
+
+
 @numba.njit(cache=True)
 def run_period(
     model_ptr,

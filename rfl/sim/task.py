@@ -7,6 +7,8 @@ Reward (paper §V-A): 1 when the tcp is within 5 mm of the goal point, else 0.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from dm_control import composer
 from omegaconf import DictConfig
@@ -141,11 +143,18 @@ class PegInHoleTask(composer.Task):
     def before_step(self, physics, action, random_state) -> None:
         physics.bind(self._panda.actuators).ctrl = action
 
+    def after_compile(self, physics, random_state) -> None:
+        super().after_compile(physics, random_state)
+        # Views of the two sites (``physics.bind`` costs ~5 us a call, at every control step).
+        data = physics.data.ptr
+        self._tcp_xpos = data.site_xpos[physics.bind(self._peg.tcp_site).element_id]
+        self._goal_xpos = data.site_xpos[physics.bind(self._hole.goal_site).element_id]
+
     def tcp_to_goal_m(self, physics) -> float:
         """Distance from the tcp to the goal point, m."""
-        tcp = physics.bind(self._peg.tcp_site).xpos
-        goal = physics.bind(self._hole.goal_site).xpos
-        return float(np.linalg.norm(tcp - goal))
+        del physics  # the views of after_compile
+        offset = self._tcp_xpos - self._goal_xpos
+        return math.sqrt(offset.dot(offset))  # np.linalg.norm's sqrt(x.dot(x)), bit for bit
 
     def get_reward(self, physics) -> float:
         return 1.0 if self.tcp_to_goal_m(physics) < SUCCESS_RADIUS_M else 0.0
