@@ -65,6 +65,12 @@ def config_hash(cfg: DictConfig) -> str:
     marker never passes for a finished training run in the same directory. A run's
     identity is this hash and the seed (:mod:`rfl.sweep.supersede`).
     """
+    text = json.dumps(hashed_values(cfg), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def hashed_values(cfg: DictConfig) -> dict[str, Any]:
+    """The resolved config as :func:`config_hash` hashes it (the keys it leaves out, out)."""
     container = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(container, dict)
     experiment = container.get("experiment")
@@ -83,8 +89,7 @@ def config_hash(cfg: DictConfig) -> str:
         node = container.get(group)
         if isinstance(node, dict) and key in node and node[key] == neutral:
             container[group] = {k: v for k, v in node.items() if k != key}
-    text = json.dumps(container, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
+    return container
 
 
 OUTPUT_DIRS = ("results/",)

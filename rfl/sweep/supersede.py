@@ -137,21 +137,20 @@ def _flat(node: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def config_changes(run_dir: Path, cfg: DictConfig | None, limit: int = 4) -> str:
-    """The keys whose values differ between the run's ``config.yaml`` and ``cfg``, e.g.
-    ``algo.lr 0.0003 -> 0.001``; ``"config hash <old> -> <new>"`` when unknown."""
+    """The hashed keys (:func:`rfl.learn.provenance.hashed_values`) whose values differ
+    between the run's ``config.yaml`` and ``cfg``, e.g. ``algo.lr 0.0003 -> 0.001``;
+    ``"another config hash"`` when the old config is unknown."""
+    from rfl.learn.provenance import hashed_values
+
     path = Path(run_dir) / CONFIG
     if cfg is None or not path.is_file():
         return "another config hash"
     try:
-        old = _flat(OmegaConf.to_container(OmegaConf.load(path)))
+        old = _flat(hashed_values(OmegaConf.load(path)))
     except Exception:  # an unreadable old record only loses the detail
         return "another config hash"
-    new = _flat(OmegaConf.to_container(cfg, resolve=True))
-    keys = [
-        k
-        for k in sorted(set(old) | set(new))
-        if old.get(k) != new.get(k) and not k.startswith(("hydra.", "seed"))
-    ]
+    new = _flat(hashed_values(cfg))
+    keys = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
     if not keys:
         return "another config hash"
     shown = [f"{k} {old.get(k, '(absent)')} -> {new.get(k, '(absent)')}" for k in keys[:limit]]
