@@ -336,3 +336,25 @@ def test_a_render_only_preset_hashes_apart_from_training_runs():
     table1 = compose_config([*TINY, "experiment=table1"])
     fig5 = compose_config([*TINY, "experiment=fig5_contact"])
     assert config_hash(table1) != config_hash(plain) == config_hash(fig5)
+
+
+# ---- rfl.evaluate: where its results and videos went ---------------------------------------
+
+
+def test_evaluate_prints_its_folder_and_records_several_episodes(tmp_path):
+    out = tmp_path / "eval"
+    done = rfl(
+        "uncertainty=position",
+        "episodes=2",
+        "video=true",
+        "video_episodes=2",
+        f"hydra.run.dir={out}",
+        module="rfl.evaluate",
+    )
+    assert done.returncode == 0, done.stderr
+    assert f"output directory    {out}" in done.stdout
+    for name in ("episodes.csv", "summary.json", "video.mp4", "video_ep1.mp4"):
+        assert f"wrote {out / name}" in done.stdout, name
+        assert (out / name).stat().st_size > 0, name
+    # Two episodes of different hole poses: two different videos.
+    assert (out / "video.mp4").read_bytes() != (out / "video_ep1.mp4").read_bytes()
