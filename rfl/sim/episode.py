@@ -52,7 +52,9 @@ def run_episode(
             sends zero actions.
         trace: record one trace row per physics step (columns ``loop.TRACE_COLUMNS``).
         on_control_step: called after the reset and after every control step (e.g. to
-            grab a video frame).
+            grab a video frame). Without it, the controller-only steps before the policy's
+            first state go through ``advance_to_policy`` (the cached prefix of
+            :mod:`rfl.sim.prefix` where that gives the same episode bit for bit).
     """
     start = time.perf_counter()
     timestep = env.reset()
@@ -64,6 +66,8 @@ def run_episode(
         policy.reset(env)
     if on_control_step:
         on_control_step()
+    elif hasattr(env, "advance_to_policy"):
+        timestep, _ = env.advance_to_policy(timestep)
     while not timestep.last():
         action = policy(timestep) if policy is not None and task.policy_active else zero
         timestep = env.step(action)

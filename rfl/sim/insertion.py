@@ -302,7 +302,23 @@ class InsertionEnvironment(composer.Environment):
         Returns:
             (timestep, control steps taken, the restored prefix's included).
         """
-        timestep = self.reset()
+        return self.advance_to_policy(self.reset())
+
+    def advance_to_policy(self, timestep):
+        """From ``reset``'s ``timestep``: run the controller alone to the policy's first state.
+
+        Restores the cached prefix where that is exact for this episode, else simulates it
+        (recording it the first time). Call it right after ``reset`` (a trace started in
+        between gets the restored rows).
+
+        Returns:
+            (timestep, control steps taken, the restored prefix's included).
+
+        Raises:
+            ValueError: the episode has already been stepped.
+        """
+        if self.physics.data.time != 0.0 or not timestep.first():
+            raise ValueError("advance_to_policy must follow reset() directly")
         cache = self._task.prefix_cache
         steps = cache.restore(self)
         recorder = None if steps else cache.recorder(self)

@@ -160,3 +160,30 @@ def test_training_episodes_are_the_same_with_and_without_the_cache():
         for name in ("final_value", "success", "fault", "policy_steps", "physics_steps"):
             assert getattr(simulated, name) == getattr(cached, name), name
     assert runners[1].env.task.prefix_cache.restored == len(jobs) - 1
+
+
+def test_run_episode_rows_and_traces_are_the_same_with_and_without_the_cache():
+    from rfl.sim.episode import run_episode
+
+    cfg = compose_config(["controller=impedance"])
+    simulated, cached = _simulating(build_env(cfg)), build_env(cfg)
+    for episode in range(3):
+        rows = []
+        for env in (simulated, cached):
+            env.task.set_uncertainty(*EVAL_STDS)
+            result = run_episode(env, episode, 0, trace=True)
+            rows.append((result.row, result.trace))
+        (row_a, trace_a), (row_b, trace_b) = rows
+        assert {k: v for k, v in row_a.items() if k != "wall_s"} == {
+            k: v for k, v in row_b.items() if k != "wall_s"
+        }
+        np.testing.assert_array_equal(trace_a, trace_b)
+    assert cached.task.prefix_cache.restored == 2
+
+
+def test_advance_to_policy_refuses_a_stepped_episode():
+    env = build_env(compose_config([]))
+    timestep = env.reset()
+    env.step(np.zeros(14))
+    with pytest.raises(ValueError, match="follow reset"):
+        env.advance_to_policy(timestep)
