@@ -412,6 +412,17 @@ def reject_schema_choices(choices: Any) -> None:
             )
 
 
+def check_trainable(cfg: DictConfig) -> None:
+    """A config ``rfl.run`` can train: it has a policy (``residual`` other than none)."""
+    if cfg.residual.name == "none":
+        modes = ", ".join(o for o in group_options("residual") if o != "none")
+        raise ConfigError(
+            "residual",
+            f"residual=none is the controller alone: it has no policy to train "
+            f"(python -m rfl.evaluate runs it); choose one of {modes}",
+        )
+
+
 def _positive(cfg: Any, key: str) -> float:
     value = OmegaConf.select(cfg, key)
     if value is None or not math.isfinite(value) or value <= 0:

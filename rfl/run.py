@@ -44,7 +44,14 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 import rfl  # noqa: F401  (headless GL before mujoco)
-from rfl.config import CONF_DIR, group_options, register_configs, reject_schema_choices, validate
+from rfl.config import (
+    CONF_DIR,
+    check_trainable,
+    group_options,
+    register_configs,
+    reject_schema_choices,
+    validate,
+)
 from rfl.errors import CheckpointError, ConfigError, RunDirError, config_error_line, run_app
 
 GROUP_HELP: dict[str, str] = {
@@ -115,17 +122,6 @@ def help_page() -> str:
         "-------- Hydra's help --------",
     ]
     return "\n".join(lines)
-
-
-def check_trainable(cfg: DictConfig) -> None:
-    """A config ``rfl.run`` can train: it has a policy (``residual`` other than none)."""
-    if cfg.residual.name == "none":
-        modes = ", ".join(o for o in group_options("residual") if o != "none")
-        raise ConfigError(
-            "residual",
-            f"residual=none is the controller alone: it has no policy to train "
-            f"(python -m rfl.evaluate runs it); choose one of {modes}",
-        )
 
 
 def _write_records(run_dir: Path, cfg: DictConfig, overrides: list[str] | None) -> None:

@@ -175,15 +175,13 @@ def _raise_job_error(error: Exception, overrides: list[str]) -> None:
 
 def _validate_job(task_cfg: DictConfig, overrides: list[str], choices: object = None) -> None:
     """``rfl.config.validate`` for one job; the error names the key and the job."""
-    from rfl.config import reject_schema_choices, validate
+    from rfl.config import check_trainable, reject_schema_choices, validate
     from rfl.errors import ConfigError
 
     try:
         reject_schema_choices(choices)
         validate(task_cfg)
-        if task_cfg.experiment.train and task_cfg.residual.name == "none":
-            from rfl.run import check_trainable
-
+        if task_cfg.experiment.train:
             check_trainable(task_cfg)
     except ConfigError as error:
         _raise_job_error(error, overrides)

@@ -171,10 +171,12 @@ def supersede_stale_run(
     Returns:
         ``(where it went, the changed keys)``, or ``(None, "")`` when nothing was moved.
     """
-    old = recorded_hash(run_dir)
+    old, old_seed = recorded_identity(run_dir)
     if old is None or old == config_hash:
         return None, ""
     changes = config_changes(run_dir, cfg)
+    if cfg is not None and old_seed is not None and old_seed != cfg.seed:
+        changes = f"seed {old_seed} -> {cfg.seed}, {changes}"
     target = run_dir.parent / SUPERSEDED / f"{run_dir.name}-{old}"
     suffix = 1
     while target.exists():
