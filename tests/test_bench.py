@@ -31,3 +31,45 @@ def test_bench_writes_a_json_object_of_named_figures(tmp_path, capsys):
 def test_unknown_bench_group_is_refused():
     with pytest.raises(SystemExit):
         main(["--only", "warp-drive"])
+
+
+def test_paper_and_quick_runs_count_training_and_evaluation_episodes():
+    from rfl.benchmarks.projection import episodes_per_run, sweep_runs
+    from rfl.config import compose_config
+
+    assert episodes_per_run(compose_config(["scale=paper"]).scale) == 16000 + 40 * 40 + 50 + 50
+    assert episodes_per_run(compose_config(["scale=quick"]).scale) == 6000 + 24 * 20 + 50 + 50
+    assert sweep_runs("fig5_contact", "paper") == 40 * 3 * 7
+
+
+def test_projections_follow_their_formulas():
+    from rfl.benchmarks.projection import projections
+
+    figures = projections(0.3, 0.05, 0.5, 2.0)
+    assert figures["paper_fig5_runs"] == 840
+    assert figures["paper_fig5_node_hours_64"] == pytest.approx(0.3 * 17700 * 840 / 64 / 3600)
+    expected_s = (0.3 - 0.05 * 0.5) * 6580 / 2.0 + 0.05 * 6000
+    assert figures["quick_run_minutes_2cores"] == pytest.approx(expected_s / 60)
+
+
+def test_breakdown_rows_are_exclusive_and_add_up_to_the_total():
+    from rfl.benchmarks.breakdown import CPU, ROWS, rows_from_timers
+
+    train = {
+        "kernel_free": 2.0, "kernel_contact": 4.0, "steps_free": 1000.0,
+        "steps_contact": 1000.0, "env": 7.5, "observation": 0.5, "policy": 1.0,
+        "episode": 9.5, "transfer": 0.1, "episodes": 4.0, CPU + "kernel_free": 1.0,
+    }  # fmt: skip
+    worker = {"train": train, "eval": {"episode": 3.0, "transfer": 0.05}}
+    learner = {"ppo": 2.0, "checkpoint": 0.2, "transfer": 0.15}
+    rows = rows_from_timers(20.0, worker, learner, controller_s=1e-3)
+    assert [key for key, _ in ROWS] == list(rows)
+    assert rows["controller"] == pytest.approx(2.0)  # 1 ms x 2000 steps
+    assert rows["physics_free"] == pytest.approx(1.0) and rows["physics_contact"] == 3.0
+    assert rows["python_control_step"] == pytest.approx(1.5)  # env less the kernel
+    assert rows["episode_loop"] == pytest.approx(0.5)
+    assert rows["transfer"] == pytest.approx(0.3)
+    assert sum(rows.values()) == pytest.approx(20.0)
+    cpu = rows_from_timers(5.0, worker, learner, controller_s=1e-4, clock=CPU)
+    assert cpu["physics_free"] == pytest.approx(1.0 - 0.1) and cpu["ppo"] == 0.0
+    assert sum(cpu.values()) == pytest.approx(5.0)

@@ -10,7 +10,9 @@ JIT caches), outside the timed run.
 
 Timers wrap functions in both processes (in this module only; nothing in ``rfl`` is
 changed). Each row is one part of the run's wall time, exclusive of the others, so the rows
-add up to the wall time (``other``: what no timer covers):
+add up to the wall time (``other``: what no timer covers). The same timers also take CPU
+time (``time.thread_time``; the CPU columns add up to the CPU time of both processes over
+the run), which other processes on a shared machine disturb less than wall time:
 
 - ``physics, free space`` / ``physics, in contact``: the time of the 1 kHz kernel
   (:func:`rfl.sim.loop.run_period`, called by ``InsertionTask.run_physics``) in control
@@ -19,7 +21,8 @@ add up to the wall time (``other``: what no timer covers):
 - ``controller + residual (kernel)``: the kernel's controller path per physics step
   (:func:`rfl.control.impedance.impedance_step` with the joint-feedback and joint-torque
   residual adds and the robot's torque limits, timed alone in a compiled loop of 20000
-  steps in this process) times the training episodes' physics steps.
+  steps in this process; its CPU time for the CPU column) times the training episodes'
+  physics steps.
 - ``per-control-step Python``: ``reset_to_policy`` and ``step_to_policy`` (composer's
   reset and step, the state machine's tick, the set-point, the residual split, the
   gating between policy and controller states) less the kernel.
@@ -93,16 +96,31 @@ class _Timers:
 
     def __init__(self) -> None:
         self.bucket = "setup"
+        self.cpu_start: float | None = None
         self.seconds: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
 
-    def add(self, key: str, value: float) -> None:
+    def add(self, key: str, value: float, cpu: float | None = None) -> None:
+        """Add wall seconds (or a count) to ``key`` and CPU seconds to ``cpu:key``."""
         self.seconds[self.bucket][key] += value
+        if cpu is not None:
+            self.seconds[self.bucket][CPU + key] += cpu
 
     def as_dict(self) -> dict[str, dict[str, float]]:
         return {bucket: dict(values) for bucket, values in self.seconds.items()}
 
 
 _TIMERS = _Timers()
+CPU = "cpu:"
+"""Prefix of the CPU-time keys (``time.thread_time``) beside the wall-time ones."""
+
+
+def _now() -> tuple[float, float]:
+    return time.perf_counter(), time.thread_time()
+
+
+def _add_since(key: str, start: tuple[float, float]) -> None:
+    wall, cpu = _now()
+    _TIMERS.add(key, wall - start[0], cpu - start[1])
 
 
 def _wrap(owner: object, name: str, key: str, undo: list) -> None:
@@ -112,11 +130,11 @@ def _wrap(owner: object, name: str, key: str, undo: list) -> None:
 
     @functools.wraps(original)
     def timed(*args, **kwargs):
-        t0 = time.perf_counter()
+        start = _now()
         try:
             return original(*args, **kwargs)
         finally:
-            _TIMERS.add(key, time.perf_counter() - t0)
+            _add_since(key, start)
 
     setattr(owner, name, timed)
     undo.append((owner, name, original if own else None))
@@ -135,11 +153,13 @@ def _install_worker_timers() -> list:
 
     def timed_run(self, job):
         _TIMERS.bucket = "warmup" if job.env_id == WARMUP_ENV_ID else job.split
-        t0 = time.perf_counter()
+        if _TIMERS.bucket != "warmup" and _TIMERS.cpu_start is None:
+            _TIMERS.cpu_start = time.process_time()  # the worker's CPU from its first job on
+        start = _now()
         try:
             return run(self, job)
         finally:
-            _TIMERS.add("episode", time.perf_counter() - t0)
+            _add_since("episode", start)
             _TIMERS.add("episodes", 1)
 
     rollout.EpisodeRunner.run = timed_run
@@ -149,13 +169,12 @@ def _install_worker_timers() -> list:
     def timed_run_physics(self, physics, n_steps=None):
         before = physics.data.ncon
         steps = self.stats[STAT_PHYSICS_STEPS]
-        t0 = time.perf_counter()
+        start = _now()
         try:
             return run_physics(self, physics, n_steps)
         finally:
-            elapsed = time.perf_counter() - t0
             kind = "contact" if (before or physics.data.ncon) else "free"
-            _TIMERS.add(f"kernel_{kind}", elapsed)
+            _add_since(f"kernel_{kind}", start)
             _TIMERS.add(f"steps_{kind}", float(self.stats[STAT_PHYSICS_STEPS] - steps))
 
     InsertionTask.run_physics = timed_run_physics
@@ -190,6 +209,9 @@ def _timed_worker(out_dir: str, cfg_yaml: str, conn) -> None:
     try:
         rollout._worker(cfg_yaml, conn)
     finally:
+        if _TIMERS.cpu_start is not None:
+            _TIMERS.bucket = "process"
+            _TIMERS.add("cpu", time.process_time() - _TIMERS.cpu_start)
         path = Path(out_dir) / f"worker-{os.getpid()}.json"
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(_TIMERS.as_dict()))
@@ -216,9 +238,10 @@ def _controller_loop(controller, q, dq, tau, d_q, d_tau, tau_prev, limits, max_d
     return total
 
 
-def controller_seconds_per_step(cfg: DictConfig, n_steps: int = 20000) -> float:
-    """The kernel's controller path per physics step (best of 3), at the policy's first
-    state of an episode (the controller's set-point and adaptive state as they are there)."""
+def controller_seconds_per_step(cfg: DictConfig, n_steps: int = 20000) -> tuple[float, float]:
+    """The kernel's controller path per physics step, (wall, CPU) seconds (best of 3 each),
+    at the policy's first state of an episode (the controller's set-point and adaptive
+    state as they are there)."""
     from rfl.sim import build_env
     from rfl.sim.panda import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
 
@@ -235,13 +258,14 @@ def controller_seconds_per_step(cfg: DictConfig, n_steps: int = 20000) -> float:
     state = task.controller.state
     args = (state, q, dq, tau, d_q, d_tau, np.zeros(7), limits, max_delta)
     _controller_loop(*args, 10)  # compile or load from the cache
-    best = float("inf")
+    best = [float("inf"), float("inf")]
     for _ in range(3):
-        t0 = time.perf_counter()
+        start = _now()
         _controller_loop(*args, n_steps)
-        best = min(best, time.perf_counter() - t0)
+        end = _now()
+        best = [min(b, e - s) for b, e, s in zip(best, end, start, strict=True)]
     env.close()
-    return best / n_steps
+    return best[0] / n_steps, best[1] / n_steps
 
 
 def _install_learner_timers(out_dir: str) -> list:
@@ -275,14 +299,27 @@ def _read_workers(out_dir: Path, timeout_s: float = 60.0) -> dict[str, dict[str,
 
 
 def rows_from_timers(
-    wall_s: float,
+    total_s: float,
     worker: dict[str, dict[str, float]],
     learner: dict[str, float],
     controller_s: float,
+    clock: str = "",
 ) -> dict[str, float]:
-    """Seconds of each row of :data:`ROWS` from the timers (see the module docstring)."""
-    train = defaultdict(float, worker.get("train", {}))
-    evals = defaultdict(float, worker.get("eval", {}))
+    """Seconds of each row of :data:`ROWS` from the timers (see the module docstring).
+
+    ``clock`` "" takes the wall times and ``total_s`` is the run's wall time; :data:`CPU`
+    takes the CPU times, and ``total_s`` is the CPU time of both processes.
+    """
+
+    def pick(values: dict[str, float]) -> defaultdict:
+        picked = {k[len(clock) :]: v for k, v in values.items() if k.startswith(clock)}
+        for count in ("steps_free", "steps_contact", "episodes"):
+            picked[count] = values.get(count, 0.0)
+        return defaultdict(float, picked)
+
+    train = pick(worker.get("train", {}))
+    evals = pick(worker.get("eval", {}))
+    learner = pick(learner)
     kernel_free, kernel_contact = train["kernel_free"], train["kernel_contact"]
     rows = {
         "physics_free": kernel_free - controller_s * train["steps_free"],
@@ -292,12 +329,12 @@ def rows_from_timers(
         "observation": train["observation"],
         "policy": train["policy"],
         "episode_loop": train["episode"] - train["env"] - train["observation"] - train["policy"],
-        "transfer": train["transfer"] + evals["transfer"] + learner.get("transfer", 0.0),
-        "ppo": learner.get("ppo", 0.0),
+        "transfer": train["transfer"] + evals["transfer"] + learner["transfer"],
+        "ppo": learner["ppo"],
         "evaluation": evals["episode"],
-        "checkpoint": learner.get("checkpoint", 0.0),
+        "checkpoint": learner["checkpoint"],
     }
-    rows["other"] = wall_s - sum(rows.values())
+    rows["other"] = total_s - sum(rows.values())
     return rows
 
 
@@ -326,21 +363,26 @@ def breakdown(cfg: DictConfig) -> dict[str, float]:
             trainer.pool.run(weights, [warmup])
             _TIMERS.seconds.clear()
             _TIMERS.bucket = "learner"
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), time.process_time()
             trainer.train()
             wall_s = time.perf_counter() - t0
+            learner_cpu_s = time.process_time() - cpu0
             learner = dict(_TIMERS.seconds["learner"])
         finally:
             _undo(undo)
         worker = _read_workers(out_dir)
-    controller_s = controller_seconds_per_step(tcfg)
+    controller_s, controller_cpu_s = controller_seconds_per_step(tcfg)
     rows = rows_from_timers(wall_s, worker, learner, controller_s)
+    cpu_s = learner_cpu_s + worker.get("process", {}).get("cpu", 0.0)
+    cpu_rows = rows_from_timers(cpu_s, worker, learner, controller_cpu_s, clock=CPU)
     train = worker.get("train", {})
     n_train = round(train.get("episodes", 0))
-    _print_table(rows, wall_s, n_train, train, tcfg)
+    _print_table(rows, wall_s, cpu_rows, cpu_s, n_train, train, tcfg)
     figures = {f"breakdown_{key}_pct": 100.0 * rows[key] / wall_s for key, _ in ROWS}
+    figures.update({f"breakdown_{key}_cpu_pct": 100.0 * cpu_rows[key] / cpu_s for key, _ in ROWS})
     figures.update(
         breakdown_wall_s=wall_s,
+        breakdown_cpu_s=cpu_s,
         breakdown_s_per_train_episode=wall_s / max(n_train, 1),
         breakdown_controller_us_per_step=controller_s * 1e6,
         breakdown_free_steps_per_train_episode=train.get("steps_free", 0.0) / max(n_train, 1),
@@ -350,7 +392,13 @@ def breakdown(cfg: DictConfig) -> dict[str, float]:
 
 
 def _print_table(
-    rows: dict[str, float], wall_s: float, n_train: int, train: dict, cfg: DictConfig
+    rows: dict[str, float],
+    wall_s: float,
+    cpu_rows: dict[str, float],
+    cpu_s: float,
+    n_train: int,
+    train: dict,
+    cfg: DictConfig,
 ) -> None:
     out: Callable[[str], None] = functools.partial(print, file=sys.stdout)
     n_eval = (
@@ -361,15 +409,20 @@ def _print_table(
     out(
         f"breakdown: residual={cfg.residual.name} controller={cfg.controller.name} "
         f"uncertainty={cfg.uncertainty.name}, {n_train} training + {n_eval} evaluation "
-        f"episodes, 1 worker, wall {wall_s:.1f} s"
+        f"episodes, 1 worker, wall {wall_s:.1f} s, CPU {cpu_s:.1f} s (load average "
+        f"{os.getloadavg()[0]:.1f})"
     )
     width = max(len(label) for _, label in ROWS) + 2
-    out(f"{'part':<{width}}{'s':>8}{'%':>7}{'ms/train ep':>13}")
+    out(f"{'part':<{width}}{'wall s':>8}{'%':>7}{'ms/train ep':>13}{'CPU s':>8}{'%':>7}")
+    n = max(n_train, 1)
     for key, label in ROWS:
-        seconds = rows[key]
-        per_episode = 1e3 * seconds / max(n_train, 1)
-        out(f"{label:<{width}}{seconds:8.2f}{100 * seconds / wall_s:7.1f}{per_episode:13.1f}")
-    out(f"{'total':<{width}}{wall_s:8.2f}{100.0:7.1f}{1e3 * wall_s / max(n_train, 1):13.1f}")
+        seconds, cpu = rows[key], cpu_rows[key]
+        out(
+            f"{label:<{width}}{seconds:8.2f}{100 * seconds / wall_s:7.1f}"
+            f"{1e3 * seconds / n:13.1f}{cpu:8.2f}{100 * cpu / cpu_s:7.1f}"
+        )
+    total = f"{wall_s:8.2f}{100.0:7.1f}{1e3 * wall_s / n:13.1f}{cpu_s:8.2f}{100.0:7.1f}"
+    out(f"{'total':<{width}}{total}")
     steps = train.get("steps_free", 0.0) + train.get("steps_contact", 0.0)
     out(
         f"of which: state machine tick {train.get('fsm_tick', 0.0):.2f} s, composer reset "
