@@ -1,39 +1,75 @@
-"""PPO building blocks: GAE, the configuration, and one update over sequences (paper §V).
+"""PPO for the residual policy (paper §V): the configuration, TorchRL's GAE, one update.
 
-- :func:`compute_gae`: generalized advantage estimation on the *unshifted* path (DESIGN.md
-  §7): the learner supplies ``values[t] = V(o_t)`` and ``next_values[t] = V(o_{t+1})`` for
-  every step itself, rather than TorchRL's value estimators running the (recurrent) critic
-  on shifted tensordicts. The recursion is TorchRL's functional
-  :func:`torchrl.objectives.value.functional.generalized_advantage_estimate`.
 - :class:`PPOConfig`: hyperparameters with documented defaults (the paper gives none).
-- :class:`SequenceBatch` and :func:`ppo_update`: the clipped surrogate objective over
-  minibatches of whole sequences (columns of a (T, B) batch), so that the LSTM is replayed
-  from each sequence's stored initial state.
+- :func:`advantage_module` / :func:`compute_gae`: TorchRL's :class:`~torchrl.objectives.value.GAE`
+  on the *unshifted* path (DESIGN.md §7): ``value_network=None``, so the estimator reads the
+  values the rollout stored, ``V(o_t)`` under ``state_value`` and ``V(o_{t+1})`` under
+  ``("next", "state_value")``, instead of running the critic on the batch and on its
+  shifted ``"next"`` copy. With a recurrent critic that re-run would need the LSTM state of
+  every step and of every final observation, and TorchRL's shifted path would feed the LSTM
+  the next episode's first observation after a reset; the rollout has those values already,
+  computed step by step with the right state (``values[t]`` by the step, a truncated
+  episode's final value by one more step on its final observation).
+- :func:`ppo_update`: ``cfg.epochs`` passes of TorchRL's ``ClipPPOLoss``
+  (:class:`rfl.learn.loss.WarmupClipPPOLoss`, Kostrikov's settings, the critic warm-up as a
+  loss option) over minibatches of whole episodes (columns of the learner's time-first
+  ``(T, B)`` TensorDict), so that the LSTM replays each from its start.
 
-Why not TorchRL's ``ClipPPOLoss``: it calls the actor and the critic as two separate
-TensorDict modules, which for our shared LSTM means two passes through the trunk per
-minibatch, and its recurrent path goes through ``LSTMModule``'s recurrent mode and ``is_init``
-keys (the ~3 ms/step overhead we avoid in rollouts); the critic warm-up (only the critic
-head learns) would need a second loss object. The clipped objective is ~20 lines below.
+The learner's batch (built by :func:`rfl.learn.batch.episode_batch`), a ``TensorDict`` of batch
+size ``(T, B)``, one episode per column padded to the longest:
+``observation`` (T, B, D) (and ``pixels`` (T, B, 84, 84, 3) uint8 for vision), ``is_init``
+(T, B, 1), ``action`` (T, B, A) raw samples, ``action_log_prob`` (T, B), ``state_value``
+(T, B, 1), ``("collector", "mask")`` (T, B) the valid steps, and under ``"next"``:
+``reward``, ``done``, ``terminated``, ``truncated``, ``state_value`` (T, B, 1); the GAE
+module adds ``advantage`` and ``value_target`` (T, B, 1). Padding steps are ``done`` and
+``terminated`` so that no advantage flows back into them.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDict, TensorDictBase
 from torch import Tensor, nn
-from torchrl.objectives.value.functional import generalized_advantage_estimate
+from torchrl.objectives.value import GAE
 
 from rfl.errors import ConfigError
-from rfl.learn.models import ActorCritic, Obs, State, entropy, log_prob
+from rfl.learn.actor_critic import ActorCritic
+from rfl.learn.loss import FROZEN_OBJECTIVE_KEY, MASK_KEY, WarmupClipPPOLoss, make_loss
+from rfl.learn.modules import VALUE_KEY
+
+ADVANTAGE_KEY = "advantage"
+"""The GAE advantages (T, B, 1)."""
+VALUE_TARGET_KEY = "value_target"
+"""The value targets (T, B, 1): advantages + the values they were computed from."""
+LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
+"""The loss's terms, summed in this order (Kostrikov's: policy + value - entropy)."""
 
 # ----------------------------------------------------------------------------------------
 # GAE
 # ----------------------------------------------------------------------------------------
+
+
+def advantage_module(gamma: float, lam: float, dtype: torch.dtype = torch.float32) -> GAE:
+    """TorchRL's GAE on the unshifted path, for time-first ``(T, B)`` tensordicts.
+
+    ``value_network=None`` (the stored values, see the module docstring), the loop form of
+    the recursion (``vectorized=False``: the functional
+    ``generalized_advantage_estimate``), gamma and lambda as 0-d tensors of the values'
+    ``dtype`` (TorchRL multiplies them with int masks, which with Python floats would round
+    them to float32 even for float64 values).
+    """
+    return GAE(
+        gamma=torch.tensor(gamma, dtype=dtype),
+        lmbda=torch.tensor(lam, dtype=dtype),
+        value_network=None,
+        vectorized=False,
+        time_dim=0,
+        average_gae=False,
+        differentiable=False,
+    )
 
 
 def compute_gae(
@@ -45,7 +81,8 @@ def compute_gae(
     gamma: float,
     lam: float,
 ) -> tuple[Tensor, Tensor]:
-    """Generalized advantage estimates and value targets (Schulman et al. 2016).
+    """Generalized advantage estimates and value targets (Schulman et al. 2016) of tensors,
+    through :func:`advantage_module`.
 
     ``delta_t = r_t + gamma * (1 - terminated_t) * next_values_t - values_t`` and
     ``A_t = delta_t + gamma * lam * (1 - done_t) * A_{t+1}``: a terminated episode (the
@@ -54,14 +91,13 @@ def compute_gae(
 
     Args:
         rewards: (T, B) rewards of the transitions ``o_t --a_t--> o_{t+1}``.
-        values: (T, B) ``V(o_t)``, computed by the learner (e.g. ``evaluate_sequence``).
+        values: (T, B) ``V(o_t)``.
         next_values: (T, B) ``V(o_{t+1})``, read wherever the step did not terminate; for
             a truncated step ``o_{t+1}`` is that episode's final observation (not the next
-            episode's first), its value computed with the recurrent state after step t
-            (e.g. one extra ``step`` on the final observation in the rollout). Or a
-            bootstrap (B,) ``V(o_T)``, the value of the observation after the last step
-            (the final observation if the last step truncated), in which case
-            ``next_values[t] = values[t+1]`` and no step before the last may be truncated.
+            episode's first), its value computed with the recurrent state after step t.
+            Or a bootstrap (B,) ``V(o_T)``, the value of the observation after the last
+            step, in which case ``next_values[t] = values[t+1]`` and no step before the
+            last may be truncated.
         dones: (T, B) bool, the episode ended at step t (terminated or truncated).
         truncated: (T, B) bool, it ended by the time limit (implies done).
         gamma: discount in (0, 1].
@@ -90,23 +126,20 @@ def compute_gae(
             f"next_values must be (T, B) {tuple(shape)} or (B,), got {tuple(next_values.shape)}"
         )
     done = dones | truncated
-    terminated = done & ~truncated
-
-    def to_torchrl(x: Tensor) -> Tensor:  # (T, B) -> (B, T, 1), time at dim -2
-        return x.transpose(0, 1).unsqueeze(-1)
-
-    # gamma and lambda as 0-d tensors of the values' dtype: TorchRL multiplies them with int
-    # masks, which with Python floats would round them to float32 even for float64 values.
-    adv, ret = generalized_advantage_estimate(
-        torch.as_tensor(gamma, dtype=values.dtype, device=values.device),
-        torch.as_tensor(lam, dtype=values.dtype, device=values.device),
-        state_value=to_torchrl(values),
-        next_state_value=to_torchrl(next_values),
-        reward=to_torchrl(rewards),
-        done=to_torchrl(done),
-        terminated=to_torchrl(terminated),
+    td = TensorDict(
+        {
+            VALUE_KEY: values.unsqueeze(-1),
+            "next": {
+                VALUE_KEY: next_values.unsqueeze(-1),
+                "reward": rewards.unsqueeze(-1),
+                "done": done.unsqueeze(-1),
+                "terminated": (done & ~truncated).unsqueeze(-1),
+            },
+        },
+        batch_size=shape,
     )
-    return adv.squeeze(-1).transpose(0, 1), ret.squeeze(-1).transpose(0, 1)
+    advantage_module(gamma, lam, values.dtype)(td)
+    return td.get(ADVANTAGE_KEY).squeeze(-1), td.get(VALUE_TARGET_KEY).squeeze(-1)
 
 
 # ----------------------------------------------------------------------------------------
@@ -231,87 +264,6 @@ def make_optimizer(model: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:
 
 
 # ----------------------------------------------------------------------------------------
-# Batch
-# ----------------------------------------------------------------------------------------
-
-
-def _select_obs(obs: Obs, idx: Tensor) -> Obs:
-    if isinstance(obs, Tensor):
-        return obs[:, idx]
-    if isinstance(obs, Mapping):
-        return {k: v[:, idx] for k, v in obs.items()}
-    return obs[:, idx]  # a TensorDict
-
-
-@dataclass
-class SequenceBatch:
-    """B sequences of T policy steps, the learner's input (time first).
-
-    A column is one environment's stream (episodes back to back, reset where
-    ``episode_starts``) or one episode padded to T (padding marked false in ``mask``).
-
-    Attributes:
-        obs: (T, B, obs_dim), or a mapping / TensorDict of (T, B, ...) tensors.
-        actions: (T, B, A) raw (unclipped) samples, as fed to :func:`log_prob`.
-        log_probs: (T, B) log-probabilities of ``actions`` under the rollout policy.
-        advantages: (T, B) from :func:`compute_gae` (not normalised).
-        returns: (T, B) value targets (advantages + the values they were computed from).
-        episode_starts: (T, B) bool, true where ``obs[t]`` is an episode's first.
-        initial_state: the model's recurrent state before ``obs[0]``, each (B, ...); ``()``
-            for a feed-forward model.
-        mask: (T, B) bool, the valid (not padding) steps; None: all valid.
-    """
-
-    obs: Obs
-    actions: Tensor
-    log_probs: Tensor
-    advantages: Tensor
-    returns: Tensor
-    episode_starts: Tensor
-    initial_state: State = ()
-    mask: Tensor | None = None
-
-    def __post_init__(self) -> None:
-        shape = self.log_probs.shape
-        if len(shape) != 2:
-            raise ValueError(f"log_probs must be (T, B), got {tuple(shape)}")
-        if self.actions.shape[:2] != shape or self.actions.ndim != 3:
-            raise ValueError(f"actions must be (T, B, A) with (T, B) = {tuple(shape)}")
-        for f in fields(self):
-            if f.name in ("advantages", "returns", "episode_starts", "mask"):
-                t = getattr(self, f.name)
-                if t is not None and t.shape != shape:
-                    raise ValueError(f"{f.name} must be {tuple(shape)}, got {tuple(t.shape)}")
-        for s in self.initial_state:
-            if s.shape[0] != shape[1]:
-                raise ValueError(f"initial_state tensors must have B = {shape[1]} rows first")
-
-    @property
-    def num_sequences(self) -> int:
-        """B."""
-        return int(self.log_probs.shape[1])
-
-    def valid(self) -> Tensor:
-        """(T, B) float mask of valid steps."""
-        if self.mask is None:
-            return torch.ones_like(self.log_probs)
-        return self.mask.to(self.log_probs.dtype)
-
-    def select(self, idx: Tensor) -> SequenceBatch:
-        """The sequences (columns) ``idx`` (1-D long tensor)."""
-        return SequenceBatch(
-            obs=_select_obs(self.obs, idx),
-            actions=self.actions[:, idx],
-            log_probs=self.log_probs[:, idx],
-            advantages=self.advantages[:, idx],
-            returns=self.returns[:, idx],
-            episode_starts=self.episode_starts[:, idx],
-            initial_state=tuple(s[idx] for s in self.initial_state),
-            mask=None if self.mask is None else self.mask[:, idx],
-        )
-
-
-# ----------------------------------------------------------------------------------------
 # Update
 # ----------------------------------------------------------------------------------------
 
@@ -320,67 +272,72 @@ def _masked_mean(x: Tensor, w: Tensor) -> Tensor:
     return (x * w).sum() / w.sum().clamp_min(1.0)
 
 
-@contextmanager
-def _train_only(model: nn.Module, trainable: list[nn.Parameter]) -> Iterator[None]:
-    """Turn off ``requires_grad`` of every parameter not in ``trainable`` (then restore)."""
-    keep = {id(p) for p in trainable}
-    saved = [(p, p.requires_grad) for p in model.parameters()]
-    try:
-        for p, _ in saved:
-            if id(p) not in keep:
-                p.requires_grad_(False)
-        yield
-    finally:
-        for p, flag in saved:
-            p.requires_grad_(flag)
+def standardize_advantages(advantages: Tensor, valid: Tensor) -> Tensor:
+    """Kostrikov's ``(A - mean) / (std + 1e-5)`` over the valid steps, unbiased std.
+
+    Args:
+        advantages: (T, B).
+        valid: (T, B) float, 1 on the valid steps.
+    """
+    mu = _masked_mean(advantages, valid)
+    n = valid.sum()
+    var = ((advantages - mu).pow(2) * valid).sum() / (n - 1.0).clamp_min(1.0)
+    return (advantages - mu) / (var.sqrt() + ADVANTAGE_EPS)
 
 
 def ppo_update(
     model: ActorCritic,
     optimizer: torch.optim.Optimizer,
-    batch: SequenceBatch,
+    batch: TensorDictBase,
     cfg: PPOConfig,
     actor_frozen: bool,
     *,
     generator: torch.Generator,
+    loss: WarmupClipPPOLoss | None = None,
 ) -> dict[str, float]:
     """One PPO update: ``cfg.epochs`` passes over minibatches of whole sequences.
 
-    Loss (means over valid steps), as Kostrikov's ``PPO.update``:
-    ``-min(r A, clip(r, 1 - eps, 1 + eps) A) + value_coef * L_V - entropy_coef H`` with
-    ``r = exp(log_prob_new - log_prob_old)`` and ``L_V = max((V - R)^2, (V_clip - R)^2)``
-    (``clip_value_loss``; else ``(V - R)^2``), ``V_clip = V_old + clip(V - V_old, -eps, eps)``.
+    Each minibatch step is TorchRL's ``ClipPPOLoss`` (:mod:`rfl.learn.loss`, means over
+    the valid steps), as Kostrikov's ``PPO.update``:
+    ``-min(r A, clip(r, 1 - eps, 1 + eps) A) + value_coef * L_V - entropy_coef H``, then
+    backward, the global gradient-norm clip and Adam's step.
 
-    Critic warm-up (``actor_frozen``, paper §V: "the first 50 episodes only learn the
-    critic"): only the critic head (``model.critic_head``) is trained, on the value loss
-    alone; the shared trunk (encoder + LSTM, or CNN + state latent), the actor head and
-    ``log_std`` get no gradient (``requires_grad`` off, gradients None so Adam skips them).
-    Training the trunk by the value loss would change the actor's features, hence its
-    actions, so the warm-up keeps the policy exactly the plain controller (tested).
+    Critic warm-up (``actor_frozen``, paper §V): the loss's critic-only mode; only the
+    critic head (``model.critic_head``) is trained, on the value loss alone; the shared
+    trunk, the actor head and ``log_std`` get no gradient (None, so Adam skips them).
 
     Args:
-        model: the actor-critic.
+        model: the actor-critic whose TorchRL modules ``loss`` wraps.
         optimizer: over ``model.parameters()`` (see :func:`make_optimizer`).
-        batch: the sequences (from the rollout policy, whose log-probs it stores).
+        batch: the ``(T, B)`` TensorDict of the module docstring, with the advantages.
         cfg: hyperparameters.
-        actor_frozen: critic warm-up (see above; :meth:`PPOConfig.actor_frozen`).
+        actor_frozen: critic warm-up (:meth:`PPOConfig.actor_frozen`).
         generator: RNG of the minibatch shuffle.
+        loss: the loss over ``model`` (:func:`rfl.learn.loss.make_loss`); None: made here.
 
     Returns:
         Metrics averaged over the minibatch steps, named ``train/...``.
     """
-    valid = batch.valid()
-    adv_all = batch.advantages
-    if cfg.normalize_advantages:  # as Kostrikov's: (A - mean) / (std + 1e-5), unbiased std
-        mu = _masked_mean(adv_all, valid)
-        n = valid.sum()
-        var = ((adv_all - mu).pow(2) * valid).sum() / (n - 1.0).clamp_min(1.0)
-        adv_all = (adv_all - mu) / (var.sqrt() + ADVANTAGE_EPS)
-    old_values = batch.returns - batch.advantages
+    loss = make_loss(model, cfg) if loss is None else loss
+    mask = batch.get(MASK_KEY)
+    raw_advantages = batch.get(ADVANTAGE_KEY).squeeze(-1)
+    returns = batch.get(VALUE_TARGET_KEY).squeeze(-1)
+    valid = mask.to(raw_advantages.dtype)
+    advantages = raw_advantages
+    if cfg.normalize_advantages:  # once, over the whole batch (not per minibatch)
+        advantages = standardize_advantages(raw_advantages, valid)
+    old_values = returns - raw_advantages
+    data = batch.clone(False)
+    data.set(ADVANTAGE_KEY, advantages.unsqueeze(-1))
+    # V_old of the value clip: returns - advantages, as the hand-written learner before this
+    # one had it. It equals the stored rollout value (Kostrikov's value_preds) up to the
+    # rounding of A + V; the stored value would change the golden run's results in the 8th
+    # digit from its first actor update on.
+    data.set(VALUE_KEY, old_values.unsqueeze(-1))
 
     params = list(model.parameters())
-    trainable = list(model.critic_head_parameters()) if actor_frozen else params
-    n_mb = min(cfg.num_minibatches, batch.num_sequences)
+    num_sequences = int(batch.batch_size[1])
+    n_mb = min(cfg.num_minibatches, num_sequences)
     sums: dict[str, float] = {}
     n_steps = 0
     epochs_run = 0
@@ -389,62 +346,47 @@ def ppo_update(
         sums[name] = sums.get(name, 0.0) + float(value)
 
     model.train()
-    with _train_only(model, trainable):
-        for _ in range(cfg.epochs):
-            epochs_run += 1
-            epoch_kl = 0.0
-            perm = torch.randperm(batch.num_sequences, generator=generator)
-            chunks = perm.tensor_split(n_mb)
-            for idx in chunks:
-                mb = batch.select(idx)
-                w = valid[:, idx]
-                adv = adv_all[:, idx]
-                mean, log_std, values = model.evaluate_sequence(
-                    mb.obs, mb.initial_state, mb.episode_starts
-                )
-                value_error = (values - mb.returns).pow(2)
-                if cfg.clip_value_loss:
-                    old = old_values[:, idx]
-                    clipped = old + (values - old).clamp(-cfg.clip_epsilon, cfg.clip_epsilon)
-                    value_error = torch.max(value_error, (clipped - mb.returns).pow(2))
-                value_loss = _masked_mean(value_error, w)
-                log_ratio = log_prob(mean, log_std, mb.actions) - mb.log_probs
-                ratio = log_ratio.exp()
-                surrogate = torch.min(
-                    ratio * adv,
-                    ratio.clamp(1.0 - cfg.clip_epsilon, 1.0 + cfg.clip_epsilon) * adv,
-                )
-                policy_loss = -_masked_mean(surrogate, w)
-                ent = _masked_mean(entropy(log_std), w)
-                if actor_frozen:
-                    loss = cfg.value_coef * value_loss
-                else:
-                    loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * ent
+    loss.critic_only = actor_frozen
+    for _ in range(cfg.epochs):
+        epochs_run += 1
+        epoch_kl = 0.0
+        perm = torch.randperm(num_sequences, generator=generator)
+        chunks = perm.tensor_split(n_mb)
+        for idx in chunks:
+            out = loss(data[:, idx])
+            terms = [t for t in (out.get(k, None) for k in LOSS_TERMS) if t is not None]
+            total = terms[0] if terms else torch.zeros(())
+            for term in terms[1:]:
+                total = total + term
+            optimizer.zero_grad(set_to_none=True)
+            if total.requires_grad:  # value_coef 0 during the warm-up: nothing to learn
+                total.backward()
+            grad_norm = nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+            optimizer.step()
 
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                grad_norm = nn.utils.clip_grad_norm_(trainable, cfg.max_grad_norm)
-                optimizer.step()
-
-                with torch.no_grad():
-                    kl = _masked_mean((ratio - 1.0) - log_ratio, w)
-                    clipped = (ratio - 1.0).abs() > cfg.clip_epsilon
-                    add("train/loss", loss)
-                    add("train/policy_loss", policy_loss)
-                    add("train/value_loss", value_loss)
-                    add("train/entropy", ent)
-                    add("train/approx_kl", kl)
-                    add("train/clip_fraction", _masked_mean(clipped.to(w.dtype), w))
-                    add("train/grad_norm", grad_norm)
-                epoch_kl += float(kl) / len(chunks)
-                n_steps += 1
-            if cfg.target_kl is not None and epoch_kl > cfg.target_kl:
-                break
+            with torch.no_grad():
+                policy_loss = out.get("loss_objective", None)
+                if policy_loss is None:
+                    policy_loss = out.get(FROZEN_OBJECTIVE_KEY)
+                critic = out.get("loss_critic", None)
+                kl = out.get("approx_kl")
+                add("train/loss", total)
+                add("train/policy_loss", policy_loss)
+                add("train/value_loss", 0.0 if critic is None else critic / cfg.value_coef)
+                add("train/entropy", out.get("entropy"))
+                add("train/approx_kl", kl)
+                add("train/clip_fraction", out.get("clip_fraction"))
+                add("train/grad_norm", grad_norm)
+            epoch_kl += float(kl) / len(chunks)
+            n_steps += 1
+        if cfg.target_kl is not None and epoch_kl > cfg.target_kl:
+            break
+    loss.critic_only = False
 
     metrics = {k: v / max(n_steps, 1) for k, v in sums.items()}
     with torch.no_grad():
-        ret_var = _masked_mean((batch.returns - _masked_mean(batch.returns, valid)).pow(2), valid)
-        res = batch.returns - old_values  # the (unnormalised) advantages
+        ret_var = _masked_mean((returns - _masked_mean(returns, valid)).pow(2), valid)
+        res = returns - old_values  # the (unnormalised) advantages
         res_var = _masked_mean((res - _masked_mean(res, valid)).pow(2), valid)
         explained = 1.0 - float(res_var) / float(ret_var) if float(ret_var) > 0 else math.nan
         metrics["train/explained_variance"] = explained

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from rfl.learn.models import ActorCritic, HeldNoise, log_prob
+from rfl.learn.models import HeldNoise, log_prob, make_model
 from rfl.learn.observations import ObservationBuilder
 
 TRAIN = "train"
@@ -113,38 +113,6 @@ def episode_seeds(seed: int, env_id: int, episode: int) -> tuple[int, int]:
     """(hole-pose seed for ``np.random.RandomState``, action-noise seed for torch)."""
     words = np.random.SeedSequence([seed, env_id, episode]).generate_state(2)
     return int(words[0]), int(words[1])
-
-
-def make_model(cfg: DictConfig, action_dim: int) -> ActorCritic:
-    """The actor-critic of ``cfg.observation.name`` (LSTM for proprio, CNN for vision)."""
-    from rfl.learn.models import RecurrentActorCritic, VisionActorCritic
-    from rfl.learn.observations import STATE_DIM, privileged_dim
-
-    torch.manual_seed(int(cfg.seed))  # parameter initialisation only
-    m = cfg.model
-    privileged = privileged_dim(cfg)  # the critic-only tail of the state vector
-    normalize = bool(OmegaConf.select(cfg, "algo.normalize_observations", default=False))
-    if cfg.observation.name == "vision":
-        size = int(cfg.world.camera_size_px)
-        return VisionActorCritic(
-            state_dim=STATE_DIM + privileged,
-            action_dim=action_dim,
-            image_shape=(size, size, 3),
-            latent=m.latent,
-            hidden=m.vision_hidden,
-            init_log_std=m.init_log_std,
-            privileged_dim=privileged,
-            normalize_observations=normalize,
-        )
-    return RecurrentActorCritic(
-        STATE_DIM + privileged,
-        action_dim,
-        hidden=m.hidden,
-        lstm_hidden=m.lstm_hidden,
-        init_log_std=m.init_log_std,
-        privileged_dim=privileged,
-        normalize_observations=normalize,
-    )
 
 
 class EpisodeRunner:

@@ -37,16 +37,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from rfl.analysis.results import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
 from rfl.curriculum import make_curriculum
+from rfl.learn.batch import episode_batch
 from rfl.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from rfl.learn.loss import make_loss
 from rfl.learn.normalization import ReturnNorm
-from rfl.learn.ppo import (
-    PPOConfig,
-    SequenceBatch,
-    compute_gae,
-    make_optimizer,
-    ppo_update,
-    set_learning_rate,
-)
+from rfl.learn.ppo import PPOConfig, make_optimizer, ppo_update, set_learning_rate
 from rfl.learn.provenance import atomic_write_text, config_hash
 from rfl.learn.rollout import (
     EVAL,
@@ -140,58 +135,6 @@ def ppo_config(cfg: DictConfig) -> PPOConfig:
     return PPOConfig(**values)
 
 
-def _batch(
-    episodes: list[EpisodeData], ppo: PPOConfig, pixels: bool, initial_state: tuple
-) -> SequenceBatch:
-    """One padded sequence per episode, with GAE computed per episode."""
-    horizon = max(e.policy_steps for e in episodes)
-    n = len(episodes)
-    dim = episodes[0].actions.shape[1]
-    obs = torch.zeros(horizon, n, episodes[0].obs.shape[1])
-    actions = torch.zeros(horizon, n, dim)
-    log_probs = torch.zeros(horizon, n)
-    rewards = torch.zeros(horizon, n)
-    values = torch.zeros(horizon, n)
-    next_values = torch.zeros(horizon, n)
-    dones = torch.zeros(horizon, n, dtype=torch.bool)
-    truncated = torch.zeros(horizon, n, dtype=torch.bool)
-    mask = torch.zeros(horizon, n, dtype=torch.bool)
-    pix = None
-    if pixels:
-        pix = torch.zeros((horizon, n, *episodes[0].pixels.shape[1:]), dtype=torch.uint8)
-    for b, e in enumerate(episodes):
-        t = e.policy_steps
-        obs[:t, b] = torch.from_numpy(e.obs)
-        actions[:t, b] = torch.from_numpy(e.actions)
-        log_probs[:t, b] = torch.from_numpy(e.log_probs)
-        rewards[:t, b] = torch.from_numpy(e.rewards)
-        values[:t, b] = torch.from_numpy(e.values)
-        next_values[: t - 1, b] = values[1:t, b]
-        next_values[t - 1, b] = e.final_value
-        # Padding steps after the end are "done" so that no advantage flows back into them.
-        dones[t - 1 :, b] = True
-        truncated[t - 1, b] = e.truncated
-        mask[:t, b] = True
-        if pix is not None:
-            pix[:t, b] = torch.from_numpy(e.pixels)
-    advantages, returns = compute_gae(
-        rewards, values, next_values, dones, truncated, ppo.gamma, ppo.gae_lambda
-    )
-    starts = torch.zeros(horizon, n, dtype=torch.bool)
-    starts[0] = True
-    observation = {"pixels": pix, "state": obs} if pixels else obs
-    return SequenceBatch(
-        obs=observation,
-        actions=actions,
-        log_probs=log_probs,
-        advantages=advantages,
-        returns=returns,
-        episode_starts=starts,
-        initial_state=initial_state,
-        mask=mask,
-    )
-
-
 class Trainer:
     """One run: ``Trainer(cfg, run_dir).train()``.
 
@@ -222,6 +165,7 @@ class Trainer:
             raise ConfigError("residual.name", "residual=none has no policy to train")
         self.model = make_model(cfg, self.action_dim)
         self.optimizer = make_optimizer(self.model, self.ppo)
+        self.loss = make_loss(self.model, self.ppo)  # TorchRL's ClipPPOLoss over the model
         self.return_norm = ReturnNorm(self.ppo.gamma, self.ppo.normalize_returns)
         self.curricula = [
             make_curriculum(cfg.curriculum, cfg.uncertainty, env_id)
@@ -469,15 +413,12 @@ class Trainer:
         frozen = self.ppo.actor_frozen(before)
         lr = self.ppo.learning_rate(before / int(self.scale.train_episodes))
         set_learning_rate(self.optimizer, lr)
-        batch = _batch(
-            usable,
-            self.ppo,
-            pixels=self.cfg.observation.name == "vision",
-            initial_state=self.model.initial_state(len(usable)),
-        )
+        batch = episode_batch(usable, self.ppo, pixels=self.cfg.observation.name == "vision")
         generator = torch.Generator().manual_seed(int(self.cfg.seed) * 1_000_003 + c.updates)
         self.model.train()
-        stats = ppo_update(self.model, self.optimizer, batch, self.ppo, frozen, generator=generator)
+        stats = ppo_update(
+            self.model, self.optimizer, batch, self.ppo, frozen, generator=generator, loss=self.loss
+        )
         self.model.eval()
         # After the update, which replayed these episodes with the statistics they ran with.
         self.model.obs_norm.update(torch.from_numpy(np.concatenate([e.obs for e in usable])))

@@ -1,13 +1,24 @@
-"""PPO: GAE against a hand computation, the update on a bandit, critic warm-up, determinism."""
+"""PPO: TorchRL's GAE against a hand computation, the update on a bandit, critic warm-up,
+determinism, padding, the clipped value loss."""
 
 from __future__ import annotations
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from rfl.errors import ConfigError
+from rfl.learn.loss import MASK_KEY
 from rfl.learn.models import RecurrentActorCritic, log_prob, sample_action
-from rfl.learn.ppo import PPOConfig, SequenceBatch, compute_gae, make_optimizer, ppo_update
+from rfl.learn.modules import ACTION_KEY, IS_INIT_KEY, LOG_PROB_KEY, OBSERVATION_KEY
+from rfl.learn.ppo import (
+    ADVANTAGE_KEY,
+    VALUE_TARGET_KEY,
+    PPOConfig,
+    compute_gae,
+    make_optimizer,
+    ppo_update,
+)
 
 
 def _gen(seed: int) -> torch.Generator:
@@ -154,7 +165,24 @@ def test_learning_rate_schedules() -> None:
 OBS_DIM = 3
 
 
-def _bandit_batch(model: RecurrentActorCritic, n: int, gen: torch.Generator) -> SequenceBatch:
+def _batch(obs, actions, log_probs, advantages, returns, starts, mask=None) -> TensorDict:
+    """The learner's (T, B) TensorDict (:mod:`rfl.learn.ppo`) with its advantages."""
+    shape = log_probs.shape
+    return TensorDict(
+        {
+            OBSERVATION_KEY: obs,
+            IS_INIT_KEY: starts.unsqueeze(-1),
+            ACTION_KEY: actions,
+            LOG_PROB_KEY: log_probs,
+            MASK_KEY: torch.ones(shape, dtype=torch.bool) if mask is None else mask,
+            ADVANTAGE_KEY: advantages.unsqueeze(-1),
+            VALUE_TARGET_KEY: returns.unsqueeze(-1),
+        },
+        batch_size=shape,
+    )
+
+
+def _bandit_batch(model: RecurrentActorCritic, n: int, gen: torch.Generator) -> TensorDict:
     """``n`` one-step episodes: reward 1 where the (clipped) action's first dim is > 0."""
     obs = torch.randn(1, n, OBS_DIM, generator=gen)
     state = model.initial_state(n)
@@ -166,15 +194,7 @@ def _bandit_batch(model: RecurrentActorCritic, n: int, gen: torch.Generator) -> 
     adv, ret = compute_gae(
         reward[None], value[None], torch.zeros(1, n), ones, ~ones, gamma=0.99, lam=0.95
     )
-    return SequenceBatch(
-        obs=obs,
-        actions=action[None],
-        log_probs=log_prob(mean, log_std, action)[None],
-        advantages=adv,
-        returns=ret,
-        episode_starts=starts,
-        initial_state=state,
-    )
+    return _batch(obs, action[None], log_prob(mean, log_std, action)[None], adv, ret, starts)
 
 
 def _probe(model: RecurrentActorCritic) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -219,8 +239,9 @@ def test_warmup_updates_only_the_critic() -> None:
 
     @torch.no_grad()
     def value_loss() -> float:
-        _, _, values = model.evaluate_sequence(batch.obs, batch.initial_state, batch.episode_starts)
-        return float(0.5 * (values - batch.returns).pow(2).mean())
+        obs, starts = batch[OBSERVATION_KEY], batch[IS_INIT_KEY].squeeze(-1)
+        _, _, values = model.evaluate_sequence(obs, model.initial_state(256), starts)
+        return float(0.5 * (values - batch[VALUE_TARGET_KEY].squeeze(-1)).pow(2).mean())
 
     loss0 = value_loss()
     for _ in range(5):
@@ -241,7 +262,7 @@ def test_warmup_updates_only_the_critic() -> None:
     assert not torch.equal(mean2, mean0)
 
 
-def _sequence_batch(model: RecurrentActorCritic, gen: torch.Generator) -> SequenceBatch:
+def _sequence_batch(model: RecurrentActorCritic, gen: torch.Generator) -> TensorDict:
     """6 streams of 8 steps with resets mid-sequence and padding at the end of two columns."""
     T, B = 8, 6
     obs = torch.randn(T, B, OBS_DIM, generator=gen)
@@ -263,16 +284,7 @@ def _sequence_batch(model: RecurrentActorCritic, gen: torch.Generator) -> Sequen
     )
     mask = torch.ones(T, B, dtype=torch.bool)
     mask[6:, 4:] = False
-    return SequenceBatch(
-        obs=obs,
-        actions=action,
-        log_probs=log_prob(mean, log_std, action),
-        advantages=adv,
-        returns=ret,
-        episode_starts=starts,
-        initial_state=model.initial_state(B),
-        mask=mask,
-    )
+    return _batch(obs, action, log_prob(mean, log_std, action), adv, ret, starts, mask)
 
 
 def _train(seed: int) -> dict[str, torch.Tensor]:
@@ -300,28 +312,25 @@ def test_first_epoch_ratio_is_one_and_padding_is_ignored() -> None:
     torch.manual_seed(3)
     model = RecurrentActorCritic(OBS_DIM, 2, hidden=16, lstm_hidden=16)
     batch = _sequence_batch(model, _gen(4))
-    mean, log_std, _ = model.evaluate_sequence(batch.obs, batch.initial_state, batch.episode_starts)
+    obs, starts = batch[OBSERVATION_KEY], batch[IS_INIT_KEY].squeeze(-1)
+    mean, log_std, _ = model.evaluate_sequence(obs, model.initial_state(6), starts)
     # The learner's replay gives the rollout's log-probs: the first PPO ratio is exactly ~1.
     torch.testing.assert_close(
-        log_prob(mean, log_std, batch.actions).detach(), batch.log_probs, atol=1e-5, rtol=0
+        log_prob(mean, log_std, batch[ACTION_KEY]).detach(),
+        batch[LOG_PROB_KEY],
+        atol=1e-5,
+        rtol=0,
     )
     # Garbage in padded steps changes nothing.
     cfg = PPOConfig(epochs=1, num_minibatches=1)
     results = []
+    pad = ~batch[MASK_KEY].unsqueeze(-1)
     for fill in (0.0, 1e3):
         torch.manual_seed(3)
         m = RecurrentActorCritic(OBS_DIM, 2, hidden=16, lstm_hidden=16)
-        pad = ~batch.mask
-        b = SequenceBatch(
-            obs=batch.obs,
-            actions=batch.actions,
-            log_probs=batch.log_probs,
-            advantages=torch.where(pad, fill, batch.advantages),
-            returns=torch.where(pad, fill, batch.returns),
-            episode_starts=batch.episode_starts,
-            initial_state=batch.initial_state,
-            mask=batch.mask,
-        )
+        b = batch.clone()
+        for key in (ADVANTAGE_KEY, VALUE_TARGET_KEY):
+            b.set(key, torch.where(pad, fill, batch[key]))
         ppo_update(m, make_optimizer(m, cfg), b, cfg, actor_frozen=False, generator=_gen(0))
         results.append([p.detach().clone() for p in m.parameters()])
     for p, q in zip(*results, strict=True):
@@ -333,20 +342,22 @@ def test_the_value_loss_is_kostrikovs_clipped_squared_error(clip: bool) -> None:
     torch.manual_seed(3)
     model = RecurrentActorCritic(OBS_DIM, 2, hidden=16, lstm_hidden=16)
     batch = _sequence_batch(model, _gen(4))
+    obs, starts = batch[OBSERVATION_KEY], batch[IS_INIT_KEY].squeeze(-1)
     with torch.no_grad():
-        _, _, values = model.evaluate_sequence(batch.obs, batch.initial_state, batch.episode_starts)
+        _, _, values = model.evaluate_sequence(obs, model.initial_state(6), starts)
     # Rollout values 0.5 below the current ones, targets 1 above: the clip binds.
     old_values = values - 0.5
-    batch.returns = values + 1.0
-    batch.advantages = batch.returns - old_values
+    returns = values + 1.0
+    batch.set(VALUE_TARGET_KEY, returns.unsqueeze(-1))
+    batch.set(ADVANTAGE_KEY, (returns - old_values).unsqueeze(-1))
     cfg = PPOConfig(epochs=1, num_minibatches=1, lr=1e-12, clip_value_loss=clip)
     metrics = ppo_update(
         model, make_optimizer(model, cfg), batch, cfg, actor_frozen=False, generator=_gen(5)
     )
-    w = batch.valid()
-    unclipped = (values - batch.returns).pow(2)
+    w = batch[MASK_KEY].float()
+    unclipped = (values - returns).pow(2)
     clipped_values = old_values + (values - old_values).clamp(-0.2, 0.2)
-    expected = torch.max(unclipped, (clipped_values - batch.returns).pow(2)) if clip else unclipped
+    expected = torch.max(unclipped, (clipped_values - returns).pow(2)) if clip else unclipped
     assert metrics["train/value_loss"] == pytest.approx(float((expected * w).sum() / w.sum()))
     # (1.0)^2 unclipped, (1.3)^2 with the clipped prediction 0.3 below the current value.
     assert metrics["train/value_loss"] == pytest.approx(1.69 if clip else 1.0, rel=1e-5)
