@@ -9,6 +9,12 @@ They are hydra-submitit-launcher's launchers with three changes:
   result, before the others are read; here every job is waited for, a progress line with an
   ETA is printed as each ends, and the failure summary (``sweep_summary.txt``) names every
   failed job with its Slurm job id and log.
+- **Slurm says when a job has ended.** On Slurm a job's result is final only once ``sacct``
+  shows a final state: while it reports PENDING, RUNNING, REQUEUED or PREEMPTED the launcher
+  waits (a requeue or preemption that Slurm starts itself, ``scontrol requeue`` or
+  ``PreemptMode=REQUEUE``, is not a failure, and a result file of an earlier attempt is not
+  the job's result). A failed job's reason is its last attempt's last exception line and
+  Slurm's final state (CANCELLED, OUT_OF_MEMORY, NODE_FAIL, TIMEOUT, exit code or signal).
 - **Bookkeeping.** Jobs whose run holds ``DONE`` with the same config hash are not
   submitted. On a timeout or preemption submitit calls ``checkpoint``, which requeues the
   same job (``max_num_timeout`` times); it resumes from the run's last checkpoint, since its
@@ -17,6 +23,9 @@ They are hydra-submitit-launcher's launchers with three changes:
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -32,7 +41,14 @@ from hydra_plugins.hydra_submitit_launcher.submitit_launcher import (
     SlurmLauncher,
 )
 
-from rfl.sweep.jobs import SweepProgress, failure_line, job_returns, plan_jobs, skip_finished
+from rfl.sweep.jobs import (
+    SweepJob,
+    SweepProgress,
+    failure_line,
+    job_returns,
+    plan_jobs,
+    skip_finished,
+)
 
 
 @dataclass
@@ -69,6 +85,7 @@ class FailingJobsMixin:
 
     def __call__(self, *args: Any, **kwargs: Any) -> JobReturn:
         """Run in the submitit job: a failed task raises, so the job fails."""
+        print(attempt_line(), file=sys.stderr, flush=True)
         result: JobReturn = super().__call__(*args, **kwargs)  # type: ignore[misc]
         if result.status is JobStatus.FAILED:
             raise result._return_value
@@ -77,8 +94,6 @@ class FailingJobsMixin:
     def launch(
         self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
     ) -> Sequence[JobReturn]:
-        from submitit.core.utils import FailedJobError, UncompletedJobError
-
         config, context = self.config, self.hydra_context  # type: ignore[attr-defined]
         jobs = plan_jobs(context, config, [list(o) for o in job_overrides], initial_job_idx)
         sweep_dir = Path(str(config.hydra.sweep.dir))
@@ -108,27 +123,38 @@ class FailingJobsMixin:
             waiting = dict(zip([job.index for job in todo], submitted, strict=True))
             by_index = {job.index: job for job in todo}
             while waiting:
-                for index, handle in list(waiting.items()):
-                    if not handle.done():
-                        continue
+                for index, (ok, reason) in self._ended(by_index, waiting).items():
                     del waiting[index]
-                    job = by_index[index]
-                    try:
-                        handle.results()
-                        ok, reason = job.is_finished(), "no DONE marker"
-                    except (FailedJobError, UncompletedJobError) as error:
-                        ok, reason = False, failure_line(str(error)) or type(error).__name__
-                    if not ok:
-                        reason = (
-                            f"{reason}; job {handle.job_id} ({handle.state}); "
-                            f"log {handle.paths.stderr}"
-                        )
-                    progress.end(job, ok, time.monotonic() - start, reason)
+                    progress.end(by_index[index], ok, time.monotonic() - start, reason)
                     status[index] = JobStatus.COMPLETED if ok else JobStatus.FAILED
                 if waiting:
                     time.sleep(self.poll_s)
         progress.write_summary(sweep_dir)
         return job_returns(jobs, status, progress)
+
+    def _ended(
+        self, jobs: dict[int, SweepJob], waiting: dict[int, Any]
+    ) -> dict[int, tuple[bool, str]]:
+        """The waiting jobs that have ended: index -> (finished, why not).
+
+        submitit's view (local executor): a job has ended once it wrote its result."""
+        from submitit.core.utils import FailedJobError, UncompletedJobError
+
+        ended = {}
+        for index, handle in waiting.items():
+            if not handle.done():
+                continue
+            job = jobs[index]
+            try:
+                handle.results()
+                ok, reason = job.is_finished(), "no DONE marker"
+            except (FailedJobError, UncompletedJobError) as error:
+                ok, reason = False, failure_line(str(error)) or type(error).__name__
+            if not ok:
+                log = handle.paths.stderr
+                reason = f"{reason}; job {handle.job_id} ({handle.state}); log {log}"
+            ended[index] = (ok, reason)
+        return ended
 
     def _executor(self) -> Any:
         """The submitit executor with this launcher's parameters (as the stock launcher)."""
@@ -154,8 +180,184 @@ class FailingJobsMixin:
 
 
 class RflSlurmLauncher(FailingJobsMixin, SlurmLauncher):
-    """Slurm: see the module doc."""
+    """Slurm: see the module doc. A job has ended when ``sacct`` says so (:func:`is_final`)."""
+
+    def __init__(self, poll_s: float = 10.0, **params: Any) -> None:
+        super().__init__(poll_s=poll_s, **params)
+        self._seen: dict[int, str] = {}  # the last Slurm state printed for each job
+        self._preempted_since: dict[int, float] = {}
+
+    def _ended(
+        self, jobs: dict[int, SweepJob], waiting: dict[int, Any]
+    ) -> dict[int, tuple[bool, str]]:
+        states = sacct_states({handle.job_id.split("_")[0] for handle in waiting.values()})
+        now = time.monotonic()
+        ended = {}
+        for index, handle in waiting.items():
+            job, state = jobs[index], states.get(handle.job_id)
+            if state is None:
+                continue  # not in the accounting yet (or sacct failed): wait
+            self._report(job, handle.job_id, state)
+            if state.name == "PREEMPTED":  # requeued soon, unless PreemptMode=CANCEL
+                since = self._preempted_since.setdefault(index, now)
+                if now - since < PREEMPTED_FINAL_S:
+                    continue
+            else:
+                self._preempted_since.pop(index, None)
+                if not is_final(state):
+                    continue
+            if state.name == "COMPLETED" and job.is_finished():
+                ended[index] = (True, "")
+                continue
+            log = Path(handle.paths.stderr)
+            text = log.read_text(errors="replace") if log.is_file() else ""
+            reason = failure_reason(state, text)
+            ended[index] = (False, f"{reason}; job {handle.job_id} ({state.name}); log {log}")
+        return ended
+
+    def _report(self, job: SweepJob, job_id: str, state: SlurmState) -> None:
+        """Print a job's requeue or preemption (the sweep waits for it to run again)."""
+        previous = self._seen.get(job.index)
+        self._seen[job.index] = state.name
+        if state.name != previous and state.name in {"REQUEUED", "PREEMPTED"}:
+            print(
+                f"[sweep] #{job.index} {job.label}: job {job_id} {state.name} by Slurm; "
+                "waiting for it to run again",
+                file=sys.stderr,
+                flush=True,
+            )
 
 
 class RflSubmititLocalLauncher(FailingJobsMixin, LocalLauncher):
     """submitit's local executor (processes on this machine): see the module doc."""
+
+
+# ---- Slurm's job states ------------------------------------------------------------------
+
+WAITING_STATES = frozenset(
+    {
+        "",
+        "UNKNOWN",
+        "PENDING",
+        "CONFIGURING",
+        "RUNNING",
+        "COMPLETING",
+        "SUSPENDED",
+        "RESIZING",
+        "SIGNALING",
+        "STAGE_OUT",
+        "REQUEUED",
+        "REQUEUE_FED",
+        "REQUEUE_HOLD",
+        "PREEMPTED",
+    }
+)
+"""States after which Slurm may still run the job (again): its result is not final."""
+
+PREEMPTED_FINAL_S = 300.0
+"""A job that stays PREEMPTED this long, in s, was not requeued (``PreemptMode=CANCEL``)."""
+
+ATTEMPT_MARK = "[sweep] start of attempt"
+"""The first line of each attempt of a job in its stderr log (a requeued job appends)."""
+
+
+def attempt_line() -> str:
+    """``[sweep] start of attempt 2 of job 12_3 on node7`` (in the job; Slurm counts the
+    restarts in ``SLURM_RESTART_COUNT``)."""
+    import socket
+
+    from submitit import JobEnvironment
+
+    restarts = int(os.environ.get("SLURM_RESTART_COUNT", "0") or 0)
+    try:
+        job_id = JobEnvironment().job_id
+    except RuntimeError:  # not in a submitit job (a unit test calling the launcher)
+        job_id = "?"
+    return f"{ATTEMPT_MARK} {restarts + 1} of job {job_id} on {socket.gethostname()}"
+
+
+@dataclass(frozen=True)
+class SlurmState:
+    """One job's state in ``sacct``: ``name`` (``CANCELLED`` of ``CANCELLED by 0``), the
+    whole ``text``, and ``exit_code`` as ``sacct`` prints it (``status:signal``)."""
+
+    name: str
+    text: str
+    exit_code: str = "0:0"
+
+
+def is_final(state: SlurmState) -> bool:
+    """Whether Slurm is done with the job (COMPLETED, FAILED, CANCELLED, TIMEOUT,
+    OUT_OF_MEMORY, NODE_FAIL, ...); REQUEUED, PENDING, RUNNING, PREEMPTED are not."""
+    return state.name not in WAITING_STATES
+
+
+def parse_sacct(text: str) -> dict[str, SlurmState]:
+    """``sacct -X -n -P -o JobID,State,ExitCode`` -> {``"<array id>_<task>"``: state}.
+
+    A pending array's range line (``12_[0-3%2]``) gives the state of each of its tasks."""
+    from submitit.slurm.slurm import read_job_id
+
+    states: dict[str, SlurmState] = {}
+    for line in text.splitlines():
+        fields = line.strip().split("|")
+        if len(fields) < 3 or not fields[0] or "." in fields[0]:
+            continue
+        job_id, state_text, exit_code = fields[0], fields[1].strip(), fields[2].strip()
+        state = SlurmState(state_text.split(" ")[0].upper(), state_text, exit_code)
+        try:
+            ids = read_job_id(job_id)
+        except ValueError:
+            continue
+        for parts in ids:
+            if len(parts) == 3:
+                for task in range(int(parts[1]), int(parts[2]) + 1):
+                    states[f"{parts[0]}_{task}"] = state
+            else:
+                states["_".join(parts[:2])] = state
+    return states
+
+
+SACCT_WARN_EVERY_S = 600.0
+_SACCT_WARNED = [float("-inf")]  # when the last "sacct failed" line was printed
+
+
+def sacct_states(array_ids: set[str]) -> dict[str, SlurmState]:
+    """The current state of every task of these job arrays, from one ``sacct`` call
+    (empty where ``sacct`` fails: the launcher then waits and asks again)."""
+    if not array_ids:
+        return {}
+    command = ["sacct", "-X", "-n", "-P", "-o", "JobID,State,ExitCode"]
+    for array_id in sorted(array_ids):
+        command += ["-j", array_id]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=60, check=True)
+    except (OSError, subprocess.SubprocessError) as error:
+        now = time.monotonic()
+        if now - _SACCT_WARNED[0] >= SACCT_WARN_EVERY_S:  # once in a while, not every poll
+            _SACCT_WARNED[0] = now
+            print(f"[sweep] sacct failed ({error}); asking again", file=sys.stderr, flush=True)
+        return {}
+    return parse_sacct(done.stdout)
+
+
+def failure_reason(state: SlurmState, log_text: str) -> str:
+    """Why a job failed: the last exception line of its last attempt's log (the run's own
+    error), else that attempt's last line, then Slurm's final state and exit code or signal.
+
+    e.g. ``RuntimeError: ... crashes on purpose (Slurm FAILED, exit 1)``,
+    ``slurmstepd: error: *** JOB 7 ON vm CANCELLED AT ... *** (Slurm CANCELLED by 0)``."""
+    attempt = log_text
+    if ATTEMPT_MARK in log_text:
+        attempt = log_text[log_text.rfind(ATTEMPT_MARK) :].partition("\n")[2]
+    slurm = f"Slurm {state.text}"
+    status, _, signum = state.exit_code.partition(":")
+    if signum.isdigit() and int(signum):
+        try:
+            slurm += f", killed by {signal.Signals(int(signum)).name}"
+        except ValueError:
+            slurm += f", killed by signal {signum}"
+    elif status.isdigit() and int(status):
+        slurm += f", exit {status}"
+    line = failure_line(attempt)
+    return f"{line} ({slurm})" if line else slurm
