@@ -36,6 +36,8 @@ Figures (name: meaning):
   (:mod:`rfl.benchmarks.cuts`).
 - ``breakdown_*``: the shares of a training run's wall time (:mod:`rfl.benchmarks.breakdown`;
   ``--only breakdown`` prints the table).
+- ``policy_step_*``: one rollout policy step, the plain module against TorchRL's module
+  paths, same weights (:mod:`rfl.benchmarks.policy_step`).
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
 """
@@ -312,6 +314,14 @@ def bench_breakdown(cfg: DictConfig) -> dict[str, float]:
     from rfl.benchmarks.breakdown import breakdown
 
     return breakdown(cfg)
+
+
+@bench("policy_step")
+def bench_policy_step(cfg: DictConfig) -> dict[str, float]:
+    """One policy step, plain module against TorchRL's (:mod:`rfl.benchmarks.policy_step`)."""
+    from rfl.benchmarks.policy_step import policy_step
+
+    return policy_step(cfg)
 
 
 def _header() -> dict[str, object]:

@@ -1,0 +1,183 @@
+"""One rollout policy step: the plain module against TorchRL's module paths (``policy_step``).
+
+The composed config's actor-critic (``python -m rfl.run``'s defaults: the recurrent model,
+residual=hybrid, 14 action dims), one set of weights, batch 1, one torch thread, no
+autograd. Each path takes an observation (1, D) and the recurrent state after the previous
+step and returns an exploratory action, its log-probability, the value and the new state:
+
+- ``policy_step_us_plain``: what rollouts run, ``model.step`` (one LSTM cell on
+  ``nn.LSTM``'s weights) then :class:`~rfl.learn.gaussian.HeldNoise` and
+  :func:`~rfl.learn.gaussian.log_prob`;
+- ``policy_step_us_torchrl``: the learner's TorchRL modules
+  (:func:`rfl.learn.modules.actor_value_operator`: an ``ActorValueOperator`` with a
+  ``ProbabilisticActor``) called on a ``TensorDict`` per step, the state carried under
+  ``("next", "recurrent_state_*")``;
+- ``policy_step_us_lstm_module``: the same with TorchRL's own ``LSTMModule`` as the
+  recurrence (a batch-first ``nn.LSTM`` sharing the model's LSTM parameters), as a TorchRL
+  user would compose it;
+- ``policy_step_torchrl_ratio``, ``policy_step_lstm_module_ratio``: each over the plain path.
+
+Before timing, all three paths give the model's mean action and value on the same
+observations (the deterministic actions to 1e-6; a check, not a figure). Timings interleave
+the paths and keep each path's best of :data:`REPEATS` runs of :data:`STEPS` steps.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import Tensor, nn
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import LSTMModule
+
+STEPS = 1000
+"""Policy steps per timed run."""
+REPEATS = 5
+"""Timed runs per path (the best is kept: the least disturbed by other processes)."""
+
+
+def _lstm_module_policy(model, operator) -> TensorDictSequential:
+    """Encoder -> TorchRL ``LSTMModule`` -> the operator's actor and value heads."""
+    from rfl.learn.modules import HIDDEN_KEY, IS_INIT_KEY, OBSERVATION_KEY, RECURRENT_STATE_KEYS
+
+    lstm = nn.LSTM(model.lstm.input_size, model.lstm.hidden_size, batch_first=True)
+    for name in ("weight_ih_l0", "weight_hh_l0", "bias_ih_l0", "bias_hh_l0"):
+        setattr(lstm, name, getattr(model.lstm, name))  # the model's own parameters
+    h_key, c_key = RECURRENT_STATE_KEYS
+    recurrence = LSTMModule(
+        lstm=lstm,
+        in_keys=["embedding", h_key, c_key, IS_INIT_KEY],
+        out_keys=[HIDDEN_KEY, ("next", h_key), ("next", c_key)],
+    )
+    policy_dim = model.policy_dim
+
+    def embed(obs: Tensor) -> Tensor:
+        return model.encoder(model.obs_norm(obs)[..., :policy_dim])
+
+    encoder = TensorDictModule(embed, in_keys=[OBSERVATION_KEY], out_keys=["embedding"])
+    copy = TensorDictModule(lambda h: h, in_keys=[HIDDEN_KEY], out_keys=["critic_hidden"])
+    return TensorDictSequential(
+        encoder, recurrence, copy, operator.get_policy_head(), operator.get_value_head()
+    )
+
+
+def policy_step(cfg: DictConfig) -> dict[str, float]:
+    """The figures of the module docstring for the composed config ``cfg``."""
+    from rfl.learn.gaussian import HeldNoise, log_prob
+    from rfl.learn.models import RecurrentActorCritic, make_model
+    from rfl.learn.modules import (
+        ACTION_KEY,
+        IS_INIT_KEY,
+        LOG_PROB_KEY,
+        OBSERVATION_KEY,
+        RECURRENT_STATE_KEYS,
+        VALUE_KEY,
+        actor_value_operator,
+    )
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    model = make_model(cfg, len(cfg.residual.scale))
+    if not isinstance(model, RecurrentActorCritic):
+        raise ValueError("policy_step measures the recurrent model (observation=proprio)")
+    model.eval()
+    with torch.no_grad():  # a policy that is not all zero
+        nn.init.normal_(model.actor_head[2].weight, std=0.1)
+    operator = actor_value_operator(model)
+    lstm_policy = _lstm_module_policy(model, operator)
+    obs = torch.randn(STEPS, 1, model.obs_dim, generator=torch.Generator().manual_seed(0))
+    lstm_shape = (1, 1, model.lstm_hidden)  # LSTMModule's (B, layers, H)
+
+    def plain() -> Tensor:
+        noise = HeldNoise(1, torch.Generator().manual_seed(1))
+        state = model.initial_state(1)
+        for t in range(STEPS):
+            mean, log_std, value, state = model.step(obs[t], state)
+            action = noise.sample(mean, log_std)
+            log_prob(mean, log_std, action)
+        return value
+
+    def modules(policy, shape: tuple[int, ...]) -> Callable[[], Tensor]:
+        def run() -> Tensor:
+            state = {key: torch.zeros(shape) for key in RECURRENT_STATE_KEYS}
+            is_init = torch.ones(1, 1, dtype=torch.bool)
+            for t in range(STEPS):
+                td = TensorDict(
+                    {OBSERVATION_KEY: obs[t], IS_INIT_KEY: is_init, **state}, batch_size=[1]
+                )
+                td = policy(td)
+                td.get(ACTION_KEY), td.get(LOG_PROB_KEY)
+                state = {key: td.get(("next", key)) for key in RECURRENT_STATE_KEYS}
+                is_init = torch.zeros(1, 1, dtype=torch.bool)
+            return td.get(VALUE_KEY)
+
+        return run
+
+    paths = {
+        "plain": plain,
+        "torchrl": modules(operator, (1, model.lstm_hidden)),
+        "lstm_module": modules(lstm_policy, lstm_shape),
+    }
+    try:
+        with torch.no_grad():
+            _check_same_outputs(model, operator, lstm_policy, obs[:20], lstm_shape)
+            with set_exploration_type(ExplorationType.RANDOM):
+                best = {name: float("inf") for name in paths}
+                for run in paths.values():  # warm-up
+                    run()
+                for _ in range(REPEATS):
+                    for name, run in paths.items():
+                        t0 = time.perf_counter()
+                        run()
+                        best[name] = min(best[name], time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(threads)
+    us = {name: seconds / STEPS * 1e6 for name, seconds in best.items()}
+    return {
+        "policy_step_us_plain": us["plain"],
+        "policy_step_us_torchrl": us["torchrl"],
+        "policy_step_us_lstm_module": us["lstm_module"],
+        "policy_step_torchrl_ratio": us["torchrl"] / us["plain"],
+        "policy_step_lstm_module_ratio": us["lstm_module"] / us["plain"],
+    }
+
+
+def _check_same_outputs(model, operator, lstm_policy, obs: Tensor, lstm_shape) -> None:
+    """The three paths' mean actions and values on ``obs`` (T, 1, D) agree (to 1e-6)."""
+    from rfl.learn.modules import (
+        IS_INIT_KEY,
+        LOC_KEY,
+        OBSERVATION_KEY,
+        RECURRENT_STATE_KEYS,
+        VALUE_KEY,
+    )
+
+    state = model.initial_state(1)
+    shapes = {"torchrl": (1, model.lstm_hidden), "lstm_module": lstm_shape}
+    policies = {"torchrl": operator, "lstm_module": lstm_policy}
+    carried = {
+        name: {key: torch.zeros(shape) for key in RECURRENT_STATE_KEYS}
+        for name, shape in shapes.items()
+    }
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for t in range(obs.shape[0]):
+            mean, _, value, state = model.step(obs[t], state)
+            for name, policy in policies.items():
+                td = TensorDict(
+                    {
+                        OBSERVATION_KEY: obs[t],
+                        IS_INIT_KEY: torch.full((1, 1), t == 0),
+                        **carried[name],
+                    },
+                    batch_size=[1],
+                )
+                td = policy(td)
+                carried[name] = {k: td.get(("next", k)) for k in RECURRENT_STATE_KEYS}
+                for got, want in ((td.get(LOC_KEY), mean), (td.get(VALUE_KEY)[..., 0], value)):
+                    if not torch.allclose(got, want, atol=1e-6, rtol=0):
+                        raise AssertionError(f"the {name} path differs from model.step at {t}")
