@@ -3,12 +3,16 @@
 Finds every run directory (one holding ``metrics.csv``) under ``SWEEP_DIR``, checks the
 runs together and writes ``results.csv``, ``results_curriculum.csv`` and
 ``results_provenance.json`` (the commit(s), package versions and seeds behind the table).
-It refuses, listing every problem and exiting 1, when seeds are duplicated or missing, runs
+It refuses, listing every problem and exiting 1, when seeds are duplicated or missing (a
+gap, seed sets that differ between variants, or a run the sweep was launched for that is
+absent, as its ``sweep_plan.json`` shows: a missing highest seed leaves no gap), runs
 come from different commits, dirty trees or package versions, or a run is unfinished;
 each kind of problem can be accepted with its ``--allow-...`` flag, and is then recorded
 in the provenance file.
 
-Exit status: 0 written, 1 refused, 2 bad arguments or unreadable sweep.
+Exit status: 0 written, 1 refused, 2 bad arguments or an unreadable sweep (a metrics cell
+that is not a number, or a success rate outside [0, 1], is named with its file, line and
+column).
 """
 
 from __future__ import annotations
