@@ -30,7 +30,7 @@ from rfl.sweep.slurm import (
 
 REPO = Path(__file__).resolve().parents[2]
 # 64 training episodes, an evaluation point every 16: a run of about 60 s of episodes after
-# a start of about 15 s (on 2 cores shared with other work). Its first checkpoint comes after
+# a start of about 15 s (2-core x86 CPU). Its first checkpoint comes after
 # one episode (the controller alone's evaluation); from there it runs long enough to be
 # still running when Slurm acts on an interruption: a requeue kills it KillWait (5 s) after
 # SIGTERM; a preemption ends the GraceTime (5 s) at slurmctld's next periodic check (8-16 s
@@ -50,6 +50,11 @@ LAUNCHER = [
     "hydra.launcher.poll_s=2",
 ]
 IGNORED = ["wall_s"]  # the only column of metrics.csv that a resumed run may change
+
+
+def slurm_test(test):
+    """Marks a test ``slurm`` (it needs the cluster) and ``slow`` (minutes)."""
+    return pytest.mark.slow(pytest.mark.slurm(test))
 
 
 def sweep_command(sweep_dir: Path, *overrides: str) -> list[str]:
@@ -141,7 +146,7 @@ def baseline(slurm_cluster, tmp_path_factory) -> Path:
     return sweep
 
 
-@pytest.mark.slurm
+@slurm_test
 def test_a_sweep_of_four_jobs_finishes_with_results_and_figures(slurm_cluster, baseline):
     job = array_id(baseline)
     states = [
@@ -157,7 +162,7 @@ def test_a_sweep_of_four_jobs_finishes_with_results_and_figures(slurm_cluster, b
     assert "failed jobs: none" in (baseline / SUMMARY).read_text()
 
 
-@pytest.mark.slurm
+@slurm_test
 def test_a_relaunch_skips_the_finished_runs(slurm_cluster, baseline):
     before = sorted(p.name for p in (baseline / ".submitit").iterdir())
     done = run_sweep(slurm_cluster, baseline, timeout=300)
@@ -167,7 +172,7 @@ def test_a_relaunch_skips_the_finished_runs(slurm_cluster, baseline):
     assert sorted(p.name for p in (baseline / ".submitit").iterdir()) == before
 
 
-@pytest.mark.slurm
+@slurm_test
 def test_scontrol_requeue_and_a_preemption_resume_and_the_sweep_ends_collected(
     slurm_cluster, baseline, tmp_path
 ):
@@ -226,7 +231,7 @@ def test_scontrol_requeue_and_a_preemption_resume_and_the_sweep_ends_collected(
         assert_resumed_like(run, reference, log_text)
 
 
-@pytest.mark.slurm
+@slurm_test
 def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(
     slurm_cluster, baseline, tmp_path
 ):
