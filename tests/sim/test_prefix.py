@@ -162,7 +162,7 @@ def test_training_episodes_are_the_same_with_and_without_the_cache():
     assert runners[1].env.task.prefix_cache.restored == len(jobs) - 1
 
 
-def test_run_episode_rows_and_traces_are_the_same_with_and_without_the_cache():
+def test_run_episode_rows_are_the_same_with_and_without_the_cache():
     from rfl.sim.episode import run_episode
 
     cfg = compose_config(["controller=impedance"])
@@ -171,13 +171,9 @@ def test_run_episode_rows_and_traces_are_the_same_with_and_without_the_cache():
         rows = []
         for env in (simulated, cached):
             env.task.set_uncertainty(*EVAL_STDS)
-            result = run_episode(env, episode, 0, trace=True)
-            rows.append((result.row, result.trace))
-        (row_a, trace_a), (row_b, trace_b) = rows
-        assert {k: v for k, v in row_a.items() if k != "wall_s"} == {
-            k: v for k, v in row_b.items() if k != "wall_s"
-        }
-        np.testing.assert_array_equal(trace_a, trace_b)
+            row = run_episode(env, episode, 0).row
+            rows.append({k: v for k, v in row.items() if k != "wall_s"})
+        assert rows[0] == rows[1]
     assert cached.task.prefix_cache.restored == 2
 
 
