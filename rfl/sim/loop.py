@@ -82,10 +82,11 @@ def entry_point(dispatcher, args: tuple):
 
     Call it only with arguments of the same types as ``args`` (the same kinds of arrays,
     ints and floats): it converts them as that signature says, without checking. Falls back
-    to the dispatcher where no compiled overload matches.
+    to ``dispatcher`` itself where no compiled overload matches (or it is not a numba
+    dispatcher, e.g. a wrapper around one).
     """
-    key = tuple(numba.typeof(a) for a in args)
-    compiled = dispatcher.overloads.get(key)
+    overloads = getattr(dispatcher, "overloads", None)  # None: not a numba dispatcher
+    compiled = None if overloads is None else overloads.get(tuple(map(numba.typeof, args)))
     return dispatcher if compiled is None else compiled.entry_point
 
 

@@ -20,6 +20,8 @@ def test_entry_point_is_the_compiled_overload_and_falls_back_to_the_dispatcher()
     entry = loop.entry_point(_scaled_sum, args)
     assert entry is not _scaled_sum and entry(*args) == expected
     assert loop.entry_point(_scaled_sum, (np.arange(4), 2)) is _scaled_sum  # not compiled
+    wrapper = lambda *a: _scaled_sum(*a)  # noqa: E731
+    assert loop.entry_point(wrapper, args) is wrapper
 
 
 def _episode(env, seed: int) -> tuple:
