@@ -12,6 +12,7 @@ import numpy as np
 from omegaconf import DictConfig, ListConfig
 
 from rfl.errors import ConfigError
+from rfl.learn.agent import ModelPolicy
 from rfl.sim.episode import Policy
 
 
@@ -85,8 +86,9 @@ def _load_weights(model, weights: dict, path) -> None:
         )
 
 
-class CheckpointPolicy:
-    """The mean action of a policy trained by ``rfl.run`` (``policy=checkpoint policy.path=``).
+class CheckpointPolicy(ModelPolicy):
+    """The mean action of a policy trained by ``rfl.run`` (``policy=checkpoint policy.path=``),
+    asked by the episode loop as training's own policy is (:class:`rfl.learn.agent.ModelPolicy`).
 
     Args:
         cfg: the evaluation's config (observation kind, world).
@@ -101,8 +103,8 @@ class CheckpointPolicy:
         from omegaconf import OmegaConf
 
         from rfl.learn.checkpoint import CheckpointError, load_checkpoint
+        from rfl.learn.models import make_model
         from rfl.learn.observations import ObservationBuilder, position_scale_m, privileged_dim
-        from rfl.learn.rollout import make_model
 
         checkpoint = Path(path)
         if checkpoint.is_dir():
@@ -131,35 +133,16 @@ class CheckpointPolicy:
         except CheckpointError as error:
             raise ConfigError("policy.path", str(error)) from None
         assert state is not None  # the file exists
-        self.env = env
-        self.model = make_model(run_cfg, int(env.action_spec().shape[0]))
-        _load_weights(self.model, state["model"], checkpoint)
-        self.model.eval()
+        model = make_model(run_cfg, int(env.action_spec().shape[0]))
+        _load_weights(model, state["model"], checkpoint)
+        model.eval()
         # The run's own observation: its scaling (1.0 for runs made before
         # observation.pos_scale_m existed) and, for a privileged critic, the critic-only
         # entries, which the actor does not read but the model's input width includes.
-        self.builder = ObservationBuilder(
+        builder = ObservationBuilder(
             cfg,
             run_cfg.observation.name,
             position_scale_m(run_cfg),
             privileged=bool(privileged_dim(run_cfg)),
         )
-        self._state = self.model.initial_state(1)
-
-    def reset(self, env) -> None:
-        """Start of an episode: bind the observations, clear the recurrent state."""
-        self.builder.reset(env)
-        self._state = self.model.initial_state(1)
-
-    def __call__(self, timestep) -> np.ndarray:
-        import torch
-
-        obs = self.builder(self.env)
-        state = torch.from_numpy(obs["observation"])[None]
-        inputs = (
-            {"pixels": torch.from_numpy(obs["pixels"])[None], "state": state}
-            if ("pixels" in obs)
-            else state
-        )
-        mean, _, _, self._state = self.model.step(inputs, self._state)
-        return mean[0].numpy().astype(np.float64)
+        super().__init__(model, builder, env)

@@ -128,7 +128,7 @@ _AFTER_CONTACT = frozenset((State.SEARCH_HOLE, State.FORCE_ALIGNMENT, State.INSE
 
 @dataclass(frozen=True)
 class ArraySpec:
-    """Shape and dtype of one observation entry (framework-neutral; see ``rfl.learn.env``)."""
+    """Shape and dtype of one observation entry (framework-neutral)."""
 
     shape: tuple[int, ...]
     dtype: np.dtype

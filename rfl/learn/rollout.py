@@ -8,9 +8,11 @@ environment's ``random_state`` is re-seeded before each reset) and the policy's 
 (a ``torch.Generator``). An episode's result therefore does not depend on which worker ran
 it or what ran before, so runs are reproducible and resumable from counters alone.
 
-Rollouts use the plain torch model (one ``step`` per policy step, no TensorDict), as the
-TorchRL LSTM path costs more than the physics here (DESIGN.md §7); PPO's advantages come
-from TorchRL's GAE (:mod:`rfl.learn.ppo`).
+An episode runs through the one episode loop of rfl (:func:`rfl.sim.episode.run_episode`,
+also that of ``rfl.evaluate`` and ``policy=checkpoint``) with :class:`RolloutPolicy`, which
+calls the plain torch model's lean ``step`` once per policy step: TorchRL's module path on the
+same weights costs ~2.5x more per step (``python -m rfl.bench --only policy_step``). The
+learner replays the recorded episodes through TorchRL's modules (:mod:`rfl.learn.ppo`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from rfl.learn.agent import ModelPolicy
 from rfl.learn.models import HeldNoise, log_prob, make_model
 from rfl.learn.observations import ObservationBuilder
 
@@ -115,8 +118,65 @@ def episode_seeds(seed: int, env_id: int, episode: int) -> tuple[int, int]:
     return int(words[0]), int(words[1])
 
 
+class RolloutPolicy(ModelPolicy):
+    """The policy of an episode job: the job's actions, and the records the learner needs.
+
+    ``train`` jobs sample (:class:`~rfl.learn.gaussian.HeldNoise` from the episode's noise
+    seed), ``eval`` jobs take the mean, ``zero_policy`` jobs send zeros (the model still
+    steps, so its values are recorded). Per policy step it keeps the observation, the raw
+    action, its log-probability and the value (:class:`EpisodeData`).
+    """
+
+    def __init__(self, model, builder: ObservationBuilder, hold_steps: int) -> None:
+        super().__init__(model, builder)
+        self.hold_steps = hold_steps
+        self.start(EpisodeJob(EVAL, 0, 0, 0.0, 0.0), 0)
+
+    def start(self, job: EpisodeJob, noise_seed: int) -> None:
+        """Before the episode of ``job``: its exploration noise, empty records."""
+        self.job = job
+        self.noise = HeldNoise(self.hold_steps, torch.Generator().manual_seed(noise_seed))
+        self.steps = 0
+        self.obs: list[np.ndarray] = []
+        self.pixels: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self.log_probs: list[float] = []
+        self.values: list[float] = []
+
+    def raw_action(self, mean, log_std):
+        if self.job.zero_policy:
+            return torch.zeros_like(mean)
+        if self.job.split == EVAL:
+            return mean
+        return self.noise.sample(mean, log_std)
+
+    def record(self, obs, raw, mean, log_std, value) -> None:
+        self.obs.append(obs["observation"])
+        if "pixels" in obs:
+            self.pixels.append(obs["pixels"])
+        self.actions.append(raw[0].numpy())
+        self.log_probs.append(float(log_prob(mean, log_std, raw)[0]))
+        self.values.append(float(value[0]))
+
+    def __call__(self, timestep) -> np.ndarray:
+        action = super().__call__(timestep)
+        self.steps += 1
+        if self.job.inject and self.steps == 3:
+            action = self._inject(self.job.inject, action)
+        return action
+
+    def _inject(self, kind: str, action: np.ndarray) -> np.ndarray:
+        if kind == "nan_action":
+            return np.full_like(action, np.nan)
+        if kind == "divergence":
+            self.env.physics.data.qvel[:] = 1e10
+            return action
+        raise ValueError(f"unknown fault injection '{kind}'")
+
+
 class EpisodeRunner:
-    """Runs episode jobs on one controlled-insertion environment with a local model copy."""
+    """Runs episode jobs on one controlled-insertion environment with a local model copy,
+    through the episode loop of ``rfl.evaluate`` (:func:`rfl.sim.episode.run_episode`)."""
 
     def __init__(self, cfg: DictConfig) -> None:
         from rfl.sim import build_env
@@ -128,86 +188,40 @@ class EpisodeRunner:
         self.builder = ObservationBuilder(cfg, cfg.observation.name)
         self.model = make_model(cfg, self.action_dim)
         self.model.eval()
+        self.policy = RolloutPolicy(self.model, self.builder, int(cfg.model.noise_hold_steps))
 
     def load_weights(self, state_dict: dict) -> None:
         self.model.load_state_dict(state_dict)
 
-    def _obs_tensor(self, obs: dict) -> object:
-        state = torch.from_numpy(obs["observation"])[None]
-        if "pixels" in obs:
-            return {"pixels": torch.from_numpy(obs["pixels"])[None], "state": state}
-        return state
-
     def run(self, job: EpisodeJob) -> EpisodeData:
-        from rfl.sim.loop import STAT_PHYSICS_STEPS
+        from rfl.sim.episode import run_episode
 
         env = self.env
         hole_seed, noise_seed = episode_seeds(int(self.cfg.seed), job.env_id, job.episode)
         env.random_state.seed(hole_seed)
         env.task.set_uncertainty(job.pos_std_m, job.ori_std_rad)
-        generator = torch.Generator().manual_seed(noise_seed)
-        noise = HeldNoise(int(self.cfg.model.noise_hold_steps), generator)
-        timestep, _ = env.reset_to_policy()
-        self.builder.reset(env)
-        state = self.model.initial_state(1)
-        obs_list, pix_list, act_list, lp_list, val_list, rew_list = [], [], [], [], [], []
-        zero = np.zeros(self.action_dim)
-        steps = 0
-        while not timestep.last():
-            obs = self.builder(env)
-            mean, log_std, value, state = self.model.step(self._obs_tensor(obs), state)
-            if job.zero_policy:
-                raw = torch.zeros_like(mean)
-            elif job.split == EVAL:
-                raw = mean
-            else:
-                raw = noise.sample(mean, log_std)
-            action = raw[0].numpy().astype(np.float64)
-            if job.zero_policy:
-                action = zero
-            steps += 1
-            if job.inject and steps == 3:
-                action = self._inject(job.inject, action)
-            obs_list.append(obs["observation"])
-            if "pixels" in obs:
-                pix_list.append(obs["pixels"])
-            act_list.append(raw[0].numpy())
-            lp_list.append(float(log_prob(mean, log_std, raw)[0]))
-            val_list.append(float(value[0]))
-            timestep, _ = env.step_to_policy(action)
-            rew_list.append(float(timestep.reward or 0.0))
-        task = env.task
-        terminated = bool(task.success or task.fsm.finished or task.fault is not None)
-        final_value = 0.0
-        if steps and not terminated:  # time limit: bootstrap from the last observation
-            obs = self.builder(env)
-            _, _, value, _ = self.model.step(self._obs_tensor(obs), state)
-            final_value = float(value[0])
-        dim = self.action_dim
+        policy = self.policy
+        policy.start(job, noise_seed)
+        result = run_episode(env, job.episode, int(self.cfg.seed), policy=policy)
+        steps = result.policy_steps
+        # Time limit: bootstrap from the value of the last observation.
+        final_value = policy.value() if steps and not result.terminated else 0.0
         return EpisodeData(
             job=job,
-            obs=np.asarray(obs_list, np.float32).reshape(steps, -1),
-            pixels=np.asarray(pix_list, np.uint8) if pix_list else None,
-            actions=np.asarray(act_list, np.float32).reshape(steps, dim),
-            log_probs=np.asarray(lp_list, np.float32),
-            values=np.asarray(val_list, np.float32),
-            rewards=np.asarray(rew_list, np.float32),
+            obs=np.asarray(policy.obs, np.float32).reshape(steps, -1),
+            pixels=np.asarray(policy.pixels, np.uint8) if policy.pixels else None,
+            actions=np.asarray(policy.actions, np.float32).reshape(steps, self.action_dim),
+            log_probs=np.asarray(policy.log_probs, np.float32),
+            values=np.asarray(policy.values, np.float32),
+            rewards=np.asarray(result.rewards, np.float32),
             final_value=final_value,
-            terminated=terminated,
-            truncated=not terminated,
-            success=bool(task.success),
-            fault=task.fault or "",
+            terminated=result.terminated,
+            truncated=not result.terminated,
+            success=bool(result.row["success"]),
+            fault=str(result.row["fault"]),
             policy_steps=steps,
-            physics_steps=int(task.stats[STAT_PHYSICS_STEPS]),
+            physics_steps=int(result.row["physics_steps"]),
         )
-
-    def _inject(self, kind: str, action: np.ndarray) -> np.ndarray:
-        if kind == "nan_action":
-            return np.full_like(action, np.nan)
-        if kind == "divergence":
-            self.env.physics.data.qvel[:] = 1e10
-            return action
-        raise ValueError(f"unknown fault injection '{kind}'")
 
 
 def _worker(cfg_yaml: str, conn) -> None:

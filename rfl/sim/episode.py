@@ -1,10 +1,26 @@
-"""Run one episode of the controlled insertion and summarise it (one row of episodes.csv)."""
+"""The episode loop: run one episode of the controlled insertion and summarise it.
+
+:func:`run_episode` is the one loop of rfl: training
+(:meth:`rfl.learn.rollout.EpisodeRunner.run`, with its recording policy),
+``python -m rfl.evaluate`` and ``policy=checkpoint`` (:class:`rfl.policies.CheckpointPolicy`)
+all call it. A *policy step* is one control step (25 ms) in a state where the policy acts,
+followed by the control steps of the controller alone up to the policy's next state
+(:meth:`~rfl.sim.insertion.InsertionEnvironment.step_to_policy`); the policy is asked once
+per policy step, and only there.
+
+Two ways through the same episode, bit for bit the same:
+
+- without per-control-step hooks: ``reset_to_policy`` / ``step_to_policy``, which restore the
+  cached free-space prefix where that gives the same episode (:mod:`rfl.sim.prefix`);
+- with a trace or an ``on_control_step`` hook (video frames): ``reset`` and ``step``, every
+  control step simulated and seen.
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from dm_control import composer
@@ -22,16 +38,32 @@ EPISODE_COLUMNS = (
 """Columns of ``episodes.csv``: hole offsets in m, tilts in rad, torques in Nm (rate Nm/s)."""
 
 Policy = Callable[[object], np.ndarray]
-"""Maps a ``dm_env.TimeStep`` to the next action."""
+"""Maps a ``dm_env.TimeStep`` to the next action; asked once per policy step. If it has a
+``reset(env)`` method, that is called at the start of every episode, after the reset."""
 
 
 @dataclass
 class EpisodeResult:
-    """One finished episode: its summary row and, if recorded, its per-step trace."""
+    """One finished episode.
+
+    Attributes:
+        row: its summary (:data:`EPISODE_COLUMNS`).
+        trace: one row per physics step (``loop.TRACE_COLUMNS``) if recorded, else None.
+        rewards: (policy steps,) the reward of each policy step, summed over its control
+            steps (0 or 1: the episode ends at the first success).
+        terminated: the task ended it (success, the state machine finished, a physics or
+            action fault); otherwise the time limit truncated it.
+    """
 
     row: dict[str, object]
     trace: np.ndarray | None = None
-    frames: list[np.ndarray] | None = None
+    rewards: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    terminated: bool = False
+
+    @property
+    def policy_steps(self) -> int:
+        """How many times the policy was asked."""
+        return len(self.rewards)
 
 
 def run_episode(
@@ -48,32 +80,68 @@ def run_episode(
         env: an environment from :func:`rfl.sim.build_env` (controlled insertion).
         episode: the episode's index, for the summary row.
         seed: the run's seed, for the summary row.
-        policy: the residual policy, queried only in the states where it acts; ``None``
-            sends zero actions.
+        policy: the residual policy, asked once per policy step (see the module
+            docstring); ``None`` sends zero actions.
         trace: record one trace row per physics step (columns ``loop.TRACE_COLUMNS``).
         on_control_step: called after the reset and after every control step (e.g. to
-            grab a video frame). Without it, the controller-only steps before the policy's
-            first state go through ``advance_to_policy`` (the cached prefix of
-            :mod:`rfl.sim.prefix` where that gives the same episode bit for bit).
+            grab a video frame).
     """
     start = time.perf_counter()
-    timestep = env.reset()
     task = env.task
-    if trace:
-        task.start_trace()
-    zero = np.zeros(env.action_spec().shape)
-    if policy is not None and hasattr(policy, "reset"):
-        policy.reset(env)
-    if on_control_step:
-        on_control_step()
-    elif hasattr(env, "advance_to_policy"):
-        timestep, _ = env.advance_to_policy(timestep)
-    while not timestep.last():
-        action = policy(timestep) if policy is not None and task.policy_active else zero
-        timestep = env.step(action)
+    if trace or on_control_step is not None:
+        timestep = env.reset()
+        if trace:
+            task.start_trace()
+        _reset(policy, env)
         if on_control_step:
             on_control_step()
-    physics = env.physics
+        timestep = _to_policy(env, timestep, 0.0, on_control_step)
+
+        def step_to_policy(action):
+            timestep = env.step(action)
+            if on_control_step:
+                on_control_step()
+            return _to_policy(env, timestep, timestep.reward or 0.0, on_control_step)
+    else:
+        timestep, _ = env.reset_to_policy()
+        _reset(policy, env)
+
+        def step_to_policy(action):
+            return env.step_to_policy(action)[0]
+
+    zero = np.zeros(env.action_spec().shape)
+    rewards = []
+    while not timestep.last():
+        timestep = step_to_policy(policy(timestep) if policy is not None else zero)
+        rewards.append(float(timestep.reward or 0.0))
+    return EpisodeResult(
+        row=_summary(env, episode, seed, time.perf_counter() - start),
+        trace=task.trace() if trace else None,
+        rewards=np.asarray(rewards, np.float64),
+        terminated=bool(task.should_terminate_episode(env.physics)),
+    )
+
+
+def _reset(policy: Policy | None, env) -> None:
+    if policy is not None and hasattr(policy, "reset"):
+        policy.reset(env)
+
+
+def _to_policy(env, timestep, reward: float, on_control_step: Callable[[], None] | None):
+    """Zero actions through the states where the policy does not act, calling the hook after
+    each control step; ``timestep`` with the rewards summed (as ``step_to_policy``)."""
+    zero = np.zeros(env.action_spec().shape)
+    while not timestep.last() and not env.task.policy_active:
+        timestep = env.step(zero)
+        reward += timestep.reward or 0.0
+        if on_control_step:
+            on_control_step()
+    return timestep._replace(reward=reward)
+
+
+def _summary(env, episode: int, seed: int, wall_s: float) -> dict[str, object]:
+    """The episode's row of ``episodes.csv``."""
+    task = env.task
     pose = task.hole_pose
     row: dict[str, object] = {
         "episode": episode,
@@ -92,9 +160,9 @@ def run_episode(
         max_penetration_mm=float(task.stats[loop.STAT_MAX_PENETRATION_M] * 1e3),
         max_abs_torque=float(task.stats[loop.STAT_MAX_ABS_TORQUE_NM]),
         max_torque_rate=float(task.stats[loop.STAT_MAX_TORQUE_RATE_NM_S]),
-        physics_warnings=int(physics.data.warning.number.sum()),
+        physics_warnings=int(env.physics.data.warning.number.sum()),
         fsm_error=task.fsm.error or "",
         fault=task.fault or "",
-        wall_s=time.perf_counter() - start,
+        wall_s=wall_s,
     )
-    return EpisodeResult(row=row, trace=task.trace() if trace else None)
+    return row
