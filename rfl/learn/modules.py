@@ -40,8 +40,6 @@ from torch import Tensor, nn
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import ActorValueOperator, ProbabilisticActor, ValueOperator
 
-from rfl.learn.actor_critic import PIXELS_KEY as VISION_PIXELS
-from rfl.learn.actor_critic import STATE_KEY as VISION_STATE
 from rfl.learn.actor_critic import ActorCritic
 from rfl.learn.gaussian import DiagonalGaussian
 from rfl.learn.recurrent import RecurrentActorCritic
@@ -179,8 +177,3 @@ def actor_value_operator(model: ActorCritic) -> ActorValueOperator:
     )
     value = ValueOperator(model.critic_head, in_keys=[CRITIC_HIDDEN_KEY], out_keys=[VALUE_KEY])
     return ActorValueOperator(trunk, actor, value)
-
-
-def vision_observation(td: TensorDictBase) -> dict[str, Tensor]:
-    """The plain vision model's observation mapping from a tensordict's entries."""
-    return {VISION_PIXELS: td.get(PIXELS_KEY), VISION_STATE: td.get(OBSERVATION_KEY)}
