@@ -227,7 +227,7 @@ class ScaleConfig:
     critic_warmup_episodes: int = 4
     n_train_envs: int = 2
     n_eval_envs: int = 2
-    workers: int = 1
+    workers: int | None = 1  # None: one per core this process may use (rfl.cores)
     episodes_per_update: int = 2
 
 
@@ -682,6 +682,8 @@ def _validate_learning(cfg: DictConfig) -> None:
         if OmegaConf.select(cfg, f"scale.{key}") < 1:
             raise ConfigError(f"scale.{key}", f"must be >= 1, got {sc[key]}")
     for key in ("critic_warmup_episodes", "workers"):
+        if key == "workers" and OmegaConf.select(cfg, "scale.workers") is None:
+            continue  # one per available core
         if OmegaConf.select(cfg, f"scale.{key}") < 0:
             raise ConfigError(f"scale.{key}", f"must be >= 0, got {sc[key]}")
     _validate_budget(sc)

@@ -11,4 +11,4 @@ critic_warmup_episodes: 50
 n_train_envs: 4
 n_eval_envs: 4
 episodes_per_update: 16      # training episodes per PPO update
-workers: 2
+workers: null               # episode worker processes: null = one per core this run may use

@@ -36,6 +36,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from rfl.analysis.results import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
+from rfl.cores import episode_workers
 from rfl.curriculum import make_curriculum
 from rfl.learn.batch import episode_batch
 from rfl.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -154,7 +155,7 @@ class Trainer:
         self.hash = config_hash(cfg)
         self.run_id = f"{variant_name(cfg)}-{cfg.uncertainty.name}-{self.hash[:6]}-s{cfg.seed}"
         torch.set_num_threads(1)
-        self.pool = EpisodePool(cfg, int(self.scale.workers))
+        self.pool = EpisodePool(cfg, episode_workers(self.scale.workers))
         from rfl.sim import build_env
 
         probe = build_env(cfg)

@@ -8,7 +8,11 @@ when one worker dies). Finished jobs (``DONE`` with the same config hash) are sk
 all jobs have ended the launcher prints and writes ``sweep_summary.txt`` naming every failed
 job, and Hydra exits 1 if any failed.
 
-``n_jobs`` defaults to one process per core: ``cpu_count // scale.workers`` jobs at once.
+The sweep divides the cores this process may use (:func:`rfl.cores.available_cores`) among
+its jobs: ``n_jobs`` jobs run at once (default: the cores over ``scale.workers``, or over
+:data:`rfl.cores.CORES_PER_SWEEP_JOB` where ``scale.workers`` is null), each pinned to its own
+share of the cores, so that a run's ``scale.workers: null`` starts one episode worker per
+core of its share.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig
 
+from rfl.cores import CORES_PER_SWEEP_JOB, available_cores, split_cores
 from rfl.sweep.jobs import (
     JOB_LOG,
     SweepJob,
@@ -68,6 +73,15 @@ class _Running:
     start: float
     resumed: bool
     """The run had a checkpoint when the job started."""
+    cores: tuple[int, ...] = ()
+    """The cores the job is pinned to (its share of the sweep's)."""
+
+
+def _pin(cores: tuple[int, ...]):
+    """A ``preexec_fn`` that pins the job (and the episode workers it starts) to ``cores``."""
+    if not cores or not hasattr(os, "sched_setaffinity"):
+        return None
+    return lambda: os.sched_setaffinity(0, cores)
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -132,12 +146,13 @@ class RflLocalLauncher(Launcher):
         self.config, self.hydra_context = config, hydra_context
 
     def parallel_jobs(self) -> int:
-        """``n_jobs``, or one process per core given each run's ``scale.workers``."""
+        """``n_jobs``, or the available cores over each run's ``scale.workers`` (over
+        :data:`rfl.cores.CORES_PER_SWEEP_JOB` where it is null)."""
         if self.n_jobs is not None:
             return self.n_jobs
         assert self.config is not None
-        workers = max(1, select_int(self.config, "scale.workers", 1))
-        return max(1, (os.cpu_count() or 1) // workers)
+        per_job = select_int(self.config, "scale.workers", CORES_PER_SWEEP_JOB)
+        return max(1, len(available_cores()) // max(1, per_job))
 
     def command(self, job: SweepJob) -> list[str]:
         """The job's command line (the run it makes is the same as a sweep job's)."""
@@ -168,12 +183,15 @@ class RflLocalLauncher(Launcher):
         progress = SweepProgress(len(jobs), parallel, sys.stderr)
         status, pending = skip_finished(jobs, progress)
         running: list[_Running] = []
+        shares = split_cores(available_cores(), parallel)  # one per concurrently running job
         last_beat = time.monotonic()
         previous = signal.signal(signal.SIGTERM, _terminated)
         try:
             while pending or running:
                 while pending and len(running) < parallel:
-                    running.append(self._start(pending.pop(0)))
+                    taken = {r.cores for r in running}
+                    share = next(c for c in shares if c not in taken) if shares else ()
+                    running.append(self._start(pending.pop(0), share))
                 time.sleep(self.poll_s)
                 now = time.monotonic()
                 if self.heartbeat_s and now - last_beat >= self.heartbeat_s:
@@ -217,7 +235,7 @@ class RflLocalLauncher(Launcher):
         progress.write_summary(sweep_dir)
         return job_returns(jobs, status, progress)
 
-    def _start(self, job: SweepJob) -> _Running:
+    def _start(self, job: SweepJob, cores: tuple[int, ...] = ()) -> _Running:
         resumed = job.has_checkpoint()
         job.run_dir.mkdir(parents=True, exist_ok=True)
         log = open(job.run_dir / JOB_LOG, "a")  # noqa: SIM115  (closed when the job ends)
@@ -229,8 +247,9 @@ class RflLocalLauncher(Launcher):
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # its own process group: stopping it stops its workers
+            preexec_fn=_pin(cores),
         )
-        return _Running(job, process, log, time.monotonic(), resumed)
+        return _Running(job, process, log, time.monotonic(), resumed, cores)
 
     @staticmethod
     def _stop(running: list[_Running]) -> None:
