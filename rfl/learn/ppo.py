@@ -285,6 +285,41 @@ def standardize_advantages(advantages: Tensor, valid: Tensor) -> Tensor:
     return (advantages - mu) / (var.sqrt() + ADVANTAGE_EPS)
 
 
+def _minibatch_step(
+    loss: WarmupClipPPOLoss,
+    optimizer: torch.optim.Optimizer,
+    params: list[nn.Parameter],
+    minibatch: TensorDictBase,
+    cfg: PPOConfig,
+) -> dict[str, float]:
+    """The loss on ``minibatch``, backward, the gradient-norm clip, Adam's step; the step's
+    diagnostics (``value_loss``: ``loss_critic`` over ``value_coef``, i.e. ``L_V``)."""
+    out = loss(minibatch)
+    terms = [t for t in (out.get(k, None) for k in LOSS_TERMS) if t is not None]
+    total = terms[0] if terms else torch.zeros(())
+    for term in terms[1:]:
+        total = total + term
+    optimizer.zero_grad(set_to_none=True)
+    if total.requires_grad:  # value_coef 0 during the warm-up: nothing to learn
+        total.backward()
+    grad_norm = nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+    optimizer.step()
+    out = out.detach()
+    policy_loss = out.get("loss_objective", None)
+    if policy_loss is None:
+        policy_loss = out.get(FROZEN_OBJECTIVE_KEY)
+    critic = out.get("loss_critic", None)
+    return {
+        "loss": float(total.detach()),
+        "policy_loss": float(policy_loss),
+        "value_loss": 0.0 if critic is None else float(critic / cfg.value_coef),
+        "entropy": float(out.get("entropy")),
+        "approx_kl": float(out.get("approx_kl")),
+        "clip_fraction": float(out.get("clip_fraction")),
+        "grad_norm": float(grad_norm),
+    }
+
+
 def ppo_update(
     model: ActorCritic,
     optimizer: torch.optim.Optimizer,
@@ -341,47 +376,24 @@ def ppo_update(
     sums: dict[str, float] = {}
     n_steps = 0
     epochs_run = 0
-
-    def add(name: str, value: Tensor | float) -> None:
-        sums[name] = sums.get(name, 0.0) + float(value)
-
     model.train()
     loss.critic_only = actor_frozen
-    for _ in range(cfg.epochs):
-        epochs_run += 1
-        epoch_kl = 0.0
-        perm = torch.randperm(num_sequences, generator=generator)
-        chunks = perm.tensor_split(n_mb)
-        for idx in chunks:
-            out = loss(data[:, idx])
-            terms = [t for t in (out.get(k, None) for k in LOSS_TERMS) if t is not None]
-            total = terms[0] if terms else torch.zeros(())
-            for term in terms[1:]:
-                total = total + term
-            optimizer.zero_grad(set_to_none=True)
-            if total.requires_grad:  # value_coef 0 during the warm-up: nothing to learn
-                total.backward()
-            grad_norm = nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
-            optimizer.step()
-
-            with torch.no_grad():
-                policy_loss = out.get("loss_objective", None)
-                if policy_loss is None:
-                    policy_loss = out.get(FROZEN_OBJECTIVE_KEY)
-                critic = out.get("loss_critic", None)
-                kl = out.get("approx_kl")
-                add("train/loss", total)
-                add("train/policy_loss", policy_loss)
-                add("train/value_loss", 0.0 if critic is None else critic / cfg.value_coef)
-                add("train/entropy", out.get("entropy"))
-                add("train/approx_kl", kl)
-                add("train/clip_fraction", out.get("clip_fraction"))
-                add("train/grad_norm", grad_norm)
-            epoch_kl += float(kl) / len(chunks)
-            n_steps += 1
-        if cfg.target_kl is not None and epoch_kl > cfg.target_kl:
-            break
-    loss.critic_only = False
+    try:
+        for _ in range(cfg.epochs):
+            epochs_run += 1
+            epoch_kl = 0.0
+            perm = torch.randperm(num_sequences, generator=generator)
+            chunks = perm.tensor_split(n_mb)
+            for idx in chunks:
+                step = _minibatch_step(loss, optimizer, params, data[:, idx], cfg)
+                for name, value in step.items():
+                    sums[f"train/{name}"] = sums.get(f"train/{name}", 0.0) + value
+                epoch_kl += step["approx_kl"] / len(chunks)
+                n_steps += 1
+            if cfg.target_kl is not None and epoch_kl > cfg.target_kl:
+                break
+    finally:
+        loss.critic_only = False
 
     metrics = {k: v / max(n_steps, 1) for k, v in sums.items()}
     with torch.no_grad():
