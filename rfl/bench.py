@@ -331,6 +331,8 @@ def _header() -> dict[str, object]:
         "mujoco": mujoco.__version__,
         "cpus": os.cpu_count(),
         "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
+        # Other processes on the machine at the end of the run (1, 5, 15 min averages).
+        "load_average": [round(x, 2) for x in os.getloadavg()],
     }
 
 
