@@ -5,8 +5,9 @@ Kostrikov's pytorch-a2c-ppo-acktr (the implementation the paper used), over the 
 ``(T, B)`` batches of whole episodes (:mod:`rfl.learn.modules`):
 
 - surrogate ``-min(r A, clip(r, 1 - eps, 1 + eps) A)``, ``r = exp(log_prob - old_log_prob)``
-  (TorchRL clips ``log r`` to ``[log(1 - eps), log(1 + eps)]``; in float32 ``exp`` of those
-  bounds is exactly ``1 -+ eps``, so the clipped terms equal a clip of ``r``);
+  (TorchRL clips ``log r`` to ``[log(1 - eps), log(1 + eps)]``; for the default 0.2 the
+  float32 ``exp`` of those bounds is exactly 0.8 and 1.2, so the clipped terms equal those of
+  a clip of ``r``: tests/learn/test_loss_parity.py);
 - value loss ``critic_coeff * max((V - R)^2, (V_clip - R)^2)``, ``V_clip = V_old +
   clip(V - V_old, -eps, eps)`` (``loss_critic_type="l2"``, ``clip_value``; no 0.5 factor:
   Kostrikov's ``value_loss_coef`` is the only weight);
