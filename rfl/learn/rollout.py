@@ -329,6 +329,7 @@ class EpisodePool:
                 conn.send(None)
         for proc in self._procs:
             proc.join(timeout=5)
-            if proc.is_alive():
-                proc.terminate()
+            if proc.is_alive():  # workers ignore SIGTERM (the parent decides): SIGKILL
+                proc.kill()
+                proc.join(timeout=5)
         self._conns, self._procs = [], []
