@@ -18,8 +18,10 @@ step and returns an exploratory action, its log-probability, the value and the n
 - ``policy_step_torchrl_ratio``, ``policy_step_lstm_module_ratio``: each over the plain path.
 
 Before timing, all three paths give the model's mean action and value on the same
-observations (the deterministic actions to 1e-6; a check, not a figure). Timings interleave
-the paths and keep each path's best of :data:`REPEATS` runs of :data:`STEPS` steps.
+observations (the deterministic actions to 1e-6; a check, not a figure). Timings are the
+CPU time of the timing thread (other processes on a shared machine disturb it less than the
+wall clock), interleave the paths and keep each path's best of :data:`REPEATS` runs of
+:data:`STEPS` steps.
 """
 
 from __future__ import annotations
@@ -35,9 +37,9 @@ from torch import Tensor, nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import LSTMModule
 
-STEPS = 1000
+STEPS = 500
 """Policy steps per timed run."""
-REPEATS = 5
+REPEATS = 15
 """Timed runs per path (the best is kept: the least disturbed by other processes)."""
 
 
@@ -132,9 +134,9 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
                     run()
                 for _ in range(REPEATS):
                     for name, run in paths.items():
-                        t0 = time.perf_counter()
+                        t0 = time.thread_time()
                         run()
-                        best[name] = min(best[name], time.perf_counter() - t0)
+                        best[name] = min(best[name], time.thread_time() - t0)
     finally:
         torch.set_num_threads(threads)
     us = {name: seconds / STEPS * 1e6 for name, seconds in best.items()}

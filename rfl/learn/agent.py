@@ -7,8 +7,8 @@ asks it once per policy step. Training subclasses it to explore and record
 (:class:`rfl.policies.CheckpointPolicy`).
 
 Rollouts call the plain module's lean ``step`` (one forward, no TensorDict): the learner's
-TorchRL modules on the same weights cost ~2.5x more per step (``python -m rfl.bench --only
-policy_step``, :mod:`rfl.benchmarks.policy_step`).
+TorchRL modules on the same weights cost about twice as much per step (``python -m rfl.bench
+--only policy_step``, :mod:`rfl.benchmarks.policy_step`).
 """
 
 from __future__ import annotations

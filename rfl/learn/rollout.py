@@ -11,7 +11,7 @@ it or what ran before, so runs are reproducible and resumable from counters alon
 An episode runs through the one episode loop of rfl (:func:`rfl.sim.episode.run_episode`,
 also that of ``rfl.evaluate`` and ``policy=checkpoint``) with :class:`RolloutPolicy`, which
 calls the plain torch model's lean ``step`` once per policy step: TorchRL's module path on the
-same weights costs ~2.5x more per step (``python -m rfl.bench --only policy_step``). The
+same weights costs about twice as much per step (``python -m rfl.bench --only policy_step``). The
 learner replays the recorded episodes through TorchRL's modules (:mod:`rfl.learn.ppo`).
 """
 
