@@ -162,3 +162,29 @@ def test_rfl_run_with_no_usable_checkpoint_exits_1_with_one_line(tmp_path):
     assert "Traceback" not in done.stderr
     errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "checkpoint.pt" in errors[0] and "start the run again" in errors[0]
+
+
+@pytest.mark.slow
+def test_a_bare_policy_file_of_another_mode_is_a_config_error_naming_the_path(tmp_path):
+    from rfl.learn.rollout import make_model
+    from rfl.policies import CheckpointPolicy
+    from rfl.sim import build_env
+
+    run = tmp_path / "bare"  # no config.yaml beside it: the evaluation's config is assumed
+    run.mkdir()
+    effort = make_model(compose_config(["residual=effort"]), 7)
+    save_checkpoint({"model": effort.state_dict()}, run / "policy.pt", keep_previous=False)
+    cfg = compose_config(["residual=hybrid"])
+    with pytest.raises(ConfigError, match="another model than this config builds"):
+        CheckpointPolicy(cfg, str(run), build_env(cfg))
+
+
+@pytest.mark.slow
+def test_progress_lines_name_the_episodes_of_metrics_csv(tmp_path, capsys):
+    import re
+
+    from rfl.run import train
+
+    metrics = train(compose_config(["residual=hybrid"]), tmp_path / "r", progress=True)
+    printed = [int(n) for n in re.findall(r"eval after (\d+)/\d+", capsys.readouterr().err)]
+    assert printed == list(metrics.query("split == 'eval'")["episode"])
