@@ -86,6 +86,15 @@ def as_config_error(error: BaseException) -> ConfigError | None:
     return None
 
 
+def exit_if_config_error(error: BaseException) -> None:
+    """A command line's handler: print ``error``'s one line and exit 2 if it is a config
+    error (:func:`config_error_line`); return for any other exception (the caller re-raises)."""
+    line = config_error_line(error)
+    if line is not None:
+        print(line, file=sys.stderr)
+        sys.exit(CONFIG_ERROR_EXIT)
+
+
 def config_error_line(error: BaseException) -> str | None:
     """``error: config key '<key>': <what>`` for a config error (:func:`as_config_error`);
     None for any other exception."""

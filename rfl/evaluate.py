@@ -34,7 +34,7 @@ from omegaconf import DictConfig, OmegaConf
 
 import rfl  # noqa: F401  (headless GL before mujoco)
 from rfl.config import CONF_DIR, register_configs, reject_schema_choices, validate
-from rfl.errors import ConfigError, config_error_line, run_app
+from rfl.errors import ConfigError, exit_if_config_error, run_app
 
 VIDEO_SIZE_PX = (480, 640)
 
@@ -166,11 +166,8 @@ def main(cfg: DictConfig) -> None:
         reject_schema_choices(HydraConfig.get().runtime.choices)
         summary = evaluate(cfg, out_dir)
     except Exception as error:
-        line = config_error_line(error)
-        if line is None:
-            raise
-        print(line, file=sys.stderr)
-        sys.exit(2)
+        exit_if_config_error(error)
+        raise
     _print_summary(cfg, summary, out_dir)
 
 

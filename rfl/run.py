@@ -52,7 +52,7 @@ from rfl.config import (
     reject_schema_choices,
     validate,
 )
-from rfl.errors import CheckpointError, ConfigError, RunDirError, config_error_line, run_app
+from rfl.errors import CheckpointError, ConfigError, RunDirError, exit_if_config_error, run_app
 
 GROUP_HELP: dict[str, str] = {
     "residual": "how the policy joins the controller (paper Eqs. 1-5); none: no policy",
@@ -284,11 +284,8 @@ def main(cfg: DictConfig) -> None:
         )
         sys.exit(1)
     except Exception as error:
-        line = config_error_line(error)
-        if line is None:
-            raise
-        print(line, file=sys.stderr)
-        sys.exit(2)
+        exit_if_config_error(error)
+        raise
     if metrics.attrs.get("skipped"):
         return
     evals = metrics[metrics["split"] == "eval"]

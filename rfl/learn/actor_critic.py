@@ -49,6 +49,16 @@ def init_layer(layer: nn.Linear | nn.Conv2d, gain: float) -> nn.Module:
     return layer
 
 
+def head(in_dim: int, hidden: int, out_dim: int, activation: type[nn.Module], gain: float):
+    """``Linear(in_dim, hidden) -> activation -> Linear(hidden, out_dim)``, the hidden layer
+    at :data:`HIDDEN_GAIN`, the output layer at ``gain`` (0: the actor's zero start)."""
+    return nn.Sequential(
+        init_layer(nn.Linear(in_dim, hidden), HIDDEN_GAIN),
+        activation(),
+        init_layer(nn.Linear(hidden, out_dim), gain),
+    )
+
+
 def init_lstm(lstm: nn.LSTM, gain: float) -> None:
     """Orthogonal weights per gate block (i, f, g, o) with ``gain``; zero biases."""
     for name, param in lstm.named_parameters():

@@ -22,6 +22,7 @@ from rfl.learn.actor_critic import (
     check_positive,
     check_privileged,
     critic_input,
+    head,
     init_layer,
     init_lstm,
 )
@@ -80,16 +81,8 @@ class RecurrentActorCritic(ActorCritic):
         )
         self.lstm = nn.LSTM(hidden, lstm_hidden)
         init_lstm(self.lstm, HIDDEN_GAIN)
-        self.actor_head = nn.Sequential(
-            init_layer(nn.Linear(lstm_hidden, hidden), HIDDEN_GAIN),
-            nn.Tanh(),
-            init_layer(nn.Linear(hidden, action_dim), 0.0),
-        )
-        self.critic_head = nn.Sequential(
-            init_layer(nn.Linear(lstm_hidden + privileged_dim, hidden), HIDDEN_GAIN),
-            nn.Tanh(),
-            init_layer(nn.Linear(hidden, 1), CRITIC_OUT_GAIN),
-        )
+        self.actor_head = head(lstm_hidden, hidden, action_dim, nn.Tanh, 0.0)
+        self.critic_head = head(lstm_hidden + privileged_dim, hidden, 1, nn.Tanh, CRITIC_OUT_GAIN)
         self.actor_log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)))
         self.obs_norm = ObservationNorm(obs_dim, normalize_observations)
 

@@ -25,6 +25,7 @@ from rfl.learn.actor_critic import (
     check_positive,
     check_privileged,
     critic_input,
+    head,
     init_layer,
 )
 from rfl.learn.gaussian import DEFAULT_INIT_LOG_STD
@@ -111,16 +112,8 @@ class VisionActorCritic(ActorCritic):
             nn.Tanh(),
         )
         trunk_out = self.cnn_out + latent
-        self.actor_head = nn.Sequential(
-            init_layer(nn.Linear(trunk_out, hidden), HIDDEN_GAIN),
-            nn.ReLU(),
-            init_layer(nn.Linear(hidden, action_dim), 0.0),
-        )
-        self.critic_head = nn.Sequential(
-            init_layer(nn.Linear(trunk_out + privileged_dim, hidden), HIDDEN_GAIN),
-            nn.ReLU(),
-            init_layer(nn.Linear(hidden, 1), CRITIC_OUT_GAIN),
-        )
+        self.actor_head = head(trunk_out, hidden, action_dim, nn.ReLU, 0.0)
+        self.critic_head = head(trunk_out + privileged_dim, hidden, 1, nn.ReLU, CRITIC_OUT_GAIN)
         self.actor_log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)))
         self.obs_norm = ObservationNorm(state_dim, normalize_observations)
 
