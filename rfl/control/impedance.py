@@ -33,7 +33,7 @@ import numpy as np
 from rfl.control import adaptive
 from rfl.control.kinematics import fk_jacobian_tcp, orientation_error
 from rfl.control.setpoint import SetPoint
-from rfl.sim.panda import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
+from rfl.panda_spec import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
 
 # Indices into ImpedanceState.params.
 P_TCP_OFFSET = 0
