@@ -38,6 +38,8 @@ Figures (name: meaning):
   ``--only breakdown`` prints the table).
 - ``policy_step_*``: one rollout policy step, the plain module against TorchRL's module
   paths, same weights (:mod:`rfl.benchmarks.policy_step`).
+- ``vision_*``: Fig. 3's vision path: the frame, the CNN step, a vision training episode
+  over its physics replay, frames per policy step (:mod:`rfl.benchmarks.vision`).
 
 Usage: ``python -m rfl.bench [--out FILE.json] [--only NAME ...] [overrides ...]``.
 """
@@ -208,13 +210,11 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     import tempfile
     from pathlib import Path
 
-    from mujoco import rollout
-
     from rfl.benchmarks.projection import projections
+    from rfl.benchmarks.replay import replay_s_per_step
     from rfl.config import compose_config
     from rfl.learn.rollout import EpisodeJob, EpisodePool
     from rfl.learn.trainer import Trainer
-    from rfl.sim import build_env, loop
 
     overrides = [
         "residual=hybrid",
@@ -255,25 +255,7 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     n_train = counters.train_episodes
     n_episodes = n_train + sum(counters.eval_episodes)  # zero-shot, periodic, final
     # The replay cost per physics step of the same kind of episodes (same difficulty).
-    env = build_env(tcfg)
-    replay_s, replay_steps = 0.0, 0
-    for _ in range(4):
-        env.reset()
-        model, data = env.physics.model.ptr, env.physics.data.ptr
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        initial = np.empty(mujoco.mj_stateSize(model, spec))
-        mujoco.mj_getState(model, data, initial, spec)
-        env.task.start_trace()
-        while not env.step(np.zeros(env.action_spec().shape)).last():
-            pass
-        trace = env.task.trace()
-        first = loop.TRACE_COLUMNS.index("tau_cmd1")
-        control = np.ascontiguousarray(trace[:, first : first + 7])
-        t0 = time.perf_counter()
-        rollout.rollout(model, mujoco.MjData(model), initial[None], control[None])
-        replay_s += time.perf_counter() - t0
-        replay_steps += len(control)
-    ratio = (train_s / env_steps) / (replay_s / replay_steps)
+    ratio = (train_s / env_steps) / replay_s_per_step(tcfg, episodes=4)
     # Parallel speed-up: the same 8 episode jobs on 1 and on 2 worker processes.
     pcfg = compose_config(["residual=hybrid", "uncertainty=both"])
     jobs = [EpisodeJob("eval", 1000 + i, 0, 0.015, 0.1) for i in range(32)]
@@ -314,6 +296,14 @@ def bench_breakdown(cfg: DictConfig) -> dict[str, float]:
     from rfl.benchmarks.breakdown import breakdown
 
     return breakdown(cfg)
+
+
+@bench("vision")
+def bench_vision(cfg: DictConfig) -> dict[str, float]:
+    """Fig. 3's vision path: frame, CNN step, training episode (:mod:`rfl.benchmarks.vision`)."""
+    from rfl.benchmarks.vision import vision
+
+    return vision(cfg)
 
 
 @bench("policy_step")

@@ -73,3 +73,14 @@ def test_breakdown_rows_are_exclusive_and_add_up_to_the_total():
     cpu = rows_from_timers(5.0, worker, learner, controller_s=1e-4, clock=CPU)
     assert cpu["physics_free"] == pytest.approx(1.0 - 0.1) and cpu["ppo"] == 0.0
     assert sum(cpu.values()) == pytest.approx(5.0)
+
+
+def test_vision_renders_one_frame_per_policy_step_and_restores_the_renderer():
+    from rfl.benchmarks.vision import TRAIN_OVERRIDES, VISION_OVERRIDES, _frames_per_policy_step
+    from rfl.config import compose_config
+    from rfl.sim.render import CameraRenderer
+
+    render = CameraRenderer.render
+    cfg = compose_config([*VISION_OVERRIDES, *TRAIN_OVERRIDES])
+    assert _frames_per_policy_step(cfg) == 1.0
+    assert CameraRenderer.render is render
