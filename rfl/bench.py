@@ -183,8 +183,8 @@ def _episode_vs_rollout(
 @bench("control")
 def bench_control(cfg: DictConfig) -> dict[str, float]:
     """Controller-only episodes at uncertainty=none against their mujoco.rollout replay."""
+    from rfl.benchmarks.kinematics import kinematics_figures
     from rfl.config import compose_config
-    from rfl.control.kinematics import kinematics_figures
 
     figures: dict[str, float] = {}
     for controller in ("impedance", "adaptive"):

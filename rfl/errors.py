@@ -45,6 +45,11 @@ class CheckpointError(RflError):
     """
 
 
+class MJCFError(RflError, ValueError):
+    """An MJCF file the project ships lacks what rfl reads from it (a body, a joint, an
+    attribute) or has a form rfl does not model; the message names the file and element."""
+
+
 CONFIG_ERROR_EXIT = 2
 RUN_ERROR_EXIT = 1
 _MARK = "RFL_SET_HYDRA_FULL_ERROR"

@@ -8,9 +8,10 @@ Frames and units:
 - *world* is the robot base frame (``link0``); the simulated world puts it at the world
   origin with identity orientation, so the two coincide.
 - The chain is that of ``rfl/sim/assets/panda.xml`` (Franka's modified-DH parameters written
-  as body offsets): seven hinges, each about its body's local z, then the flange 0.107 m along
-  link 7's z, then the tcp ``tcp_offset_m`` (the peg length, m) along the flange's z, rotated
-  by :data:`rfl.sim.peg.TCP_QUAT_IN_FLANGE` (-45 deg about z).
+  as body offsets), read from that file by :mod:`rfl.panda_spec` at import: seven hinges,
+  each about its body's local z, then the flange 0.107 m along link 7's z, then the tcp
+  ``tcp_offset_m`` (the peg length, m) along the flange's z, rotated by
+  :data:`rfl.panda_spec.TCP_QUAT_IN_FLANGE` (-45 deg about z).
 - Lengths in m, angles in rad, rotation matrices map tcp-frame vectors to world-frame ones.
 
 The hot-path functions (:func:`fk_tcp`, :func:`jacobian_tcp`, :func:`fk_jacobian_tcp`,
@@ -18,27 +19,45 @@ The hot-path functions (:func:`fk_tcp`, :func:`jacobian_tcp`, :func:`fk_jacobian
 caller's arrays and allocate nothing; :func:`ik_dls` allocates one small scratch buffer per
 call (use :func:`ik_dls_ws` with a buffer of :data:`IK_WORK_SIZE` floats in a 1 kHz loop).
 All arrays are float64 and C-contiguous. :class:`PandaKinematics` wraps them for non-hot code.
+Their timings are :mod:`rfl.benchmarks.kinematics` (``python -m rfl.bench --only control``).
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 import numba
 import numpy as np
 
-from rfl.sim.panda import JOINT_LOWER_RAD as _SIM_JOINT_LOWER_RAD
-from rfl.sim.panda import JOINT_UPPER_RAD as _SIM_JOINT_UPPER_RAD
-from rfl.sim.peg import TCP_QUAT_IN_FLANGE
+from rfl import panda_spec
+from rfl.control import rotations
+from rfl.control.jit_cache import recompile_if_stale, source_crc
+from rfl.control.rotations import orientation_error, quat_to_mat, rotvec_to_mat
+from rfl.errors import RflError
+from rfl.panda_spec import DEFAULT_TCP_OFFSET_M, FLANGE_OFFSET_M, N_JOINTS, TCP_QUAT_IN_FLANGE
 
-N_JOINTS = 7
-
-DEFAULT_TCP_OFFSET_M = 0.070
-"""Default peg length, flange face to tcp along the flange z (config ``world.peg_length_m``)."""
-
-FLANGE_OFFSET_M = 0.107
-"""Flange face along link 7's z (``flange`` body in the MJCF)."""
+__all__ = [
+    "DEFAULT_TCP_OFFSET_M",
+    "FLANGE_OFFSET_M",
+    "IK_DAMPING_DEFAULT",
+    "IK_MAX_ITERS_DEFAULT",
+    "IK_TOL_POS_M_DEFAULT",
+    "IK_TOL_ROT_RAD_DEFAULT",
+    "IK_WORK_SIZE",
+    "JOINT_LOWER_RAD",
+    "JOINT_UPPER_RAD",
+    "N_JOINTS",
+    "TCP_ROT_IN_FLANGE",
+    "IKNotConvergedError",
+    "PandaKinematics",
+    "fk_jacobian_tcp",
+    "fk_tcp",
+    "ik_dls",
+    "ik_dls_ws",
+    "jacobian_tcp",
+    "orientation_error",
+    "rotvec_to_mat",
+]
 
 IK_DAMPING_DEFAULT = 1e-4
 """Default DLS damping ``lambda^2``, added to the diagonal of ``J J^T`` (mixed units: m^2 on
@@ -56,49 +75,17 @@ IK_WORK_SIZE = 102
 error 6, solve 6, tcp position 3, tcp rotation 9."""
 
 
-def _quat_to_mat(quat: tuple[float, float, float, float]) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion (w, x, y, z), normalised first (as MuJoCo does)."""
-    w, x, y, z = np.asarray(quat, float) / np.linalg.norm(quat)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+# Read by the jitted code, which freezes them as compile-time constants (see _frozen_constants).
+# Body offsets of link1..link7 in their parent, from the MJCF (rfl.panda_spec): position (m)
+# and rotation (3, 3); each joint is a hinge about its body's local z, at the body's origin.
+_LINK_POS_M = np.ascontiguousarray(panda_spec.LINK_POS_M, dtype=np.float64).copy()
+_LINK_ROT = np.ascontiguousarray(np.stack([quat_to_mat(qt) for qt in panda_spec.LINK_QUAT]))
 
-
-# Body offsets of link1..link7 in their parent, as in rfl/sim/assets/panda.xml: position (m)
-# and orientation (quaternion w, x, y, z); each joint is a hinge about its body's local z,
-# at the body's origin.
-_LINK_POS_M = np.array(
-    [
-        [0.0, 0.0, 0.333],
-        [0.0, 0.0, 0.0],
-        [0.0, -0.316, 0.0],
-        [0.0825, 0.0, 0.0],
-        [-0.0825, 0.384, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.088, 0.0, 0.0],
-    ]
-)
-_LINK_QUAT = (
-    (1.0, 0.0, 0.0, 0.0),
-    (1.0, -1.0, 0.0, 0.0),
-    (1.0, 1.0, 0.0, 0.0),
-    (1.0, 1.0, 0.0, 0.0),
-    (1.0, -1.0, 0.0, 0.0),
-    (1.0, 1.0, 0.0, 0.0),
-    (1.0, 1.0, 0.0, 0.0),
-)
-_LINK_ROT = np.ascontiguousarray(np.stack([_quat_to_mat(qt) for qt in _LINK_QUAT]))
-
-# Read by the jitted code, which freezes them as compile-time constants (see _check_cache).
-JOINT_LOWER_RAD = np.ascontiguousarray(_SIM_JOINT_LOWER_RAD, dtype=np.float64).copy()
-"""Franka joint lower limits (7,), rad (copied from :mod:`rfl.sim.panda`)."""
-JOINT_UPPER_RAD = np.ascontiguousarray(_SIM_JOINT_UPPER_RAD, dtype=np.float64).copy()
-"""Franka joint upper limits (7,), rad (copied from :mod:`rfl.sim.panda`)."""
-TCP_ROT_IN_FLANGE = _quat_to_mat(TCP_QUAT_IN_FLANGE)
+JOINT_LOWER_RAD = np.ascontiguousarray(panda_spec.JOINT_LOWER_RAD, dtype=np.float64).copy()
+"""Franka joint lower limits (7,), rad (copied from :mod:`rfl.panda_spec`)."""
+JOINT_UPPER_RAD = np.ascontiguousarray(panda_spec.JOINT_UPPER_RAD, dtype=np.float64).copy()
+"""Franka joint upper limits (7,), rad (copied from :mod:`rfl.panda_spec`)."""
+TCP_ROT_IN_FLANGE = quat_to_mat(TCP_QUAT_IN_FLANGE)
 """Rotation (3, 3) of the tcp frame in the flange frame: -45 deg about z."""
 
 
@@ -228,43 +215,6 @@ def jacobian_tcp(q: np.ndarray, tcp_offset_m: float, out_jac: np.ndarray) -> Non
     """
     # with_pose=False: the pose arguments are placeholders of the right types, never written.
     _chain(q, tcp_offset_m, out_jac[0], out_jac, out_jac, False, True)
-
-
-@numba.njit(cache=True)
-def orientation_error(
-    rot_desired: np.ndarray, rot_current: np.ndarray, out_err: np.ndarray
-) -> None:
-    """Rotation vector of ``rot_desired @ rot_current.T``, world frame, rad.
-
-    ``out_err`` is the axis-angle vector (3,) of the world-frame rotation that takes
-    ``rot_current`` (3, 3) to ``rot_desired`` (3, 3): ``rot_desired = exp([err]x) rot_current``.
-    Exact down to zero angle (no acos); accurate up to well past pi/2, not robust near pi
-    (where the axis is ill-conditioned).
-    """
-    # Only the trace and the skew part of R = Rd Rc^T are needed: R_ij = sum_k Rd_ik Rc_jk.
-    r = rot_desired
-    c = rot_current
-    r00 = r[0, 0] * c[0, 0] + r[0, 1] * c[0, 1] + r[0, 2] * c[0, 2]
-    r11 = r[1, 0] * c[1, 0] + r[1, 1] * c[1, 1] + r[1, 2] * c[1, 2]
-    r22 = r[2, 0] * c[2, 0] + r[2, 1] * c[2, 1] + r[2, 2] * c[2, 2]
-    r01 = r[0, 0] * c[1, 0] + r[0, 1] * c[1, 1] + r[0, 2] * c[1, 2]
-    r10 = r[1, 0] * c[0, 0] + r[1, 1] * c[0, 1] + r[1, 2] * c[0, 2]
-    r02 = r[0, 0] * c[2, 0] + r[0, 1] * c[2, 1] + r[0, 2] * c[2, 2]
-    r20 = r[2, 0] * c[0, 0] + r[2, 1] * c[0, 1] + r[2, 2] * c[0, 2]
-    r12 = r[1, 0] * c[2, 0] + r[1, 1] * c[2, 1] + r[1, 2] * c[2, 2]
-    r21 = r[2, 0] * c[1, 0] + r[2, 1] * c[1, 1] + r[2, 2] * c[1, 2]
-    vx = 0.5 * (r21 - r12)
-    vy = 0.5 * (r02 - r20)
-    vz = 0.5 * (r10 - r01)
-    s = math.sqrt(vx * vx + vy * vy + vz * vz)  # sin(angle)
-    cs = 0.5 * (r00 + r11 + r22 - 1.0)  # cos(angle)
-    # k = angle / sin(angle); for tiny angles its series 1 + angle^2 / 6 + O(angle^4) is
-    # exact to rounding, also at 0.
-    tiny = s < 1e-6 and cs > 0.0
-    k = 1.0 + s * s / 6.0 if tiny else math.atan2(s, cs) / max(s, 1e-300)
-    out_err[0] = k * vx
-    out_err[1] = k * vy
-    out_err[2] = k * vz
 
 
 @numba.njit(cache=True)
@@ -406,50 +356,48 @@ def ik_dls(
     )
 
 
+_CALLEES_CRC = source_crc(rotations)
+"""CRC-32 of the source of the jitted functions this file's kernels call from other files."""
+
+
 @numba.njit(cache=True)
 def _frozen_constants(out: np.ndarray) -> None:
-    """The module constants as the (possibly cached) compiled code sees them, (23,)."""
-    for j in range(7):
-        out[j] = JOINT_LOWER_RAD[j]
-        out[7 + j] = JOINT_UPPER_RAD[j]
-    for r in range(3):
-        for c in range(3):
-            out[14 + 3 * r + c] = TCP_ROT_IN_FLANGE[r, c]
+    """The module constants as the (possibly cached) compiled code sees them, (109,): joint
+    limits, tcp rotation, link offsets and rotations, flange offset, callees' CRC."""
+    out[0:7] = JOINT_LOWER_RAD
+    out[7:14] = JOINT_UPPER_RAD
+    out[14:23] = TCP_ROT_IN_FLANGE.ravel()
+    out[23:44] = _LINK_POS_M.ravel()
+    out[44:107] = _LINK_ROT.ravel()
+    out[107] = FLANGE_OFFSET_M
+    out[108] = _CALLEES_CRC
 
 
 def _constants() -> np.ndarray:
-    return np.concatenate([JOINT_LOWER_RAD, JOINT_UPPER_RAD, TCP_ROT_IN_FLANGE.ravel()])
+    """The same constants as Python has them now, (109,)."""
+    parts = (JOINT_LOWER_RAD, JOINT_UPPER_RAD, TCP_ROT_IN_FLANGE, _LINK_POS_M, _LINK_ROT)
+    return np.concatenate([p.ravel() for p in parts] + [[FLANGE_OFFSET_M, _CALLEES_CRC]])
 
 
-def _check_cache() -> None:
-    """Recompile if numba's on-disk cache froze stale constants.
-
-    numba freezes global arrays into the compiled code, and its cache is invalidated only by
-    changes to *this* file: a change to the joint limits in ``rfl/sim/panda.py`` or to
-    ``TCP_QUAT_IN_FLANGE`` in ``rfl/sim/peg.py`` would otherwise go unnoticed.
-    """
-    seen = np.empty(23)
-    _frozen_constants(seen)
-    if np.array_equal(seen, _constants()):
-        return
-    for fn in (
+# numba's cache is invalidated only by changes to this file, but the constants come from
+# rfl/panda_spec.py and the MJCF, and _pose_error calls rfl/control/rotations.py.
+recompile_if_stale(
+    _frozen_constants,
+    _constants(),
+    (
         _chain,
         fk_tcp,
         fk_jacobian_tcp,
         jacobian_tcp,
-        orientation_error,
         _pose_error,
         ik_dls_ws,
         ik_dls,
         _frozen_constants,
-    ):
-        fn.recompile()  # drops the overloads and flushes this function's cache
+    ),
+)
 
 
-_check_cache()
-
-
-class IKNotConvergedError(RuntimeError):
+class IKNotConvergedError(RflError, RuntimeError):
     """:meth:`PandaKinematics.ik` did not reach its tolerances within its iterations."""
 
 
@@ -513,98 +461,3 @@ class PandaKinematics:
                 f"IK did not reach {tol_pos_m} m / {tol_rot_rad} rad in {max_iters} iterations"
             )
         return q
-
-
-@numba.njit(cache=True)
-def rotvec_to_mat(v: np.ndarray, out_rot: np.ndarray) -> None:
-    """Rotation matrix (3, 3) of the rotation vector v (3,), rad (Rodrigues)."""
-    th = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-    if th < 1e-12:
-        a = 1.0
-        b = 0.5
-    else:
-        a = math.sin(th) / th
-        b = (1.0 - math.cos(th)) / (th * th)
-    x, y, z = v[0], v[1], v[2]
-    out_rot[0, 0] = 1.0 - b * (y * y + z * z)
-    out_rot[0, 1] = -a * z + b * x * y
-    out_rot[0, 2] = a * y + b * x * z
-    out_rot[1, 0] = a * z + b * x * y
-    out_rot[1, 1] = 1.0 - b * (x * x + z * z)
-    out_rot[1, 2] = -a * x + b * y * z
-    out_rot[2, 0] = -a * y + b * x * z
-    out_rot[2, 1] = a * x + b * y * z
-    out_rot[2, 2] = 1.0 - b * (x * x + y * y)
-
-
-@numba.njit(cache=True)
-def _fk_jacobian_loop(q: np.ndarray, tcp_offset_m: float, n: int) -> float:
-    """n calls of fk_jacobian_tcp at slightly varying q (defeats hoisting); a checksum."""
-    pos = np.empty(3)
-    rot = np.empty((3, 3))
-    jac = np.empty((6, 7))
-    q_work = q.copy()
-    acc = 0.0
-    for i in range(n):
-        q_work[0] = q[0] + 1e-9 * (i & 7)
-        fk_jacobian_tcp(q_work, tcp_offset_m, pos, rot, jac)
-        acc += pos[0] + jac[0, 0]
-    return acc
-
-
-@numba.njit(cache=True)
-def _ik_loop(
-    q: np.ndarray, target_pos: np.ndarray, target_rot: np.ndarray, tcp_offset_m: float, n: int
-) -> int:
-    """n identical ik_dls calls (fresh scratch each, as ik_dls does); the summed iterations."""
-    out_q = np.empty(7)
-    total = 0
-    for _ in range(n):
-        total += ik_dls(
-            q,
-            target_pos,
-            target_rot,
-            tcp_offset_m,
-            IK_DAMPING_DEFAULT,
-            IK_MAX_ITERS_DEFAULT,
-            IK_TOL_POS_M_DEFAULT,
-            IK_TOL_ROT_RAD_DEFAULT,
-            out_q,
-        )
-    return total
-
-
-def kinematics_figures() -> dict[str, float]:
-    """Timings of the controller's kinematics, in microseconds per call.
-
-    Each figure is the best of 5 repeats of a loop *inside one jitted function* (so no
-    Python call overhead is included), after a warm-up that compiles or loads the cache:
-
-    - ``fk_jacobian_us``: one :func:`fk_jacobian_tcp` (loop of 20000 calls).
-    - ``ik_dls_us``: one :func:`ik_dls` (scratch allocation included) to a target offset by
-      1 cm along each axis and 0.05 rad about each axis from the tcp pose at
-      q = [0, -0.1, 0, -2.2, 0, 2.1, pi/4] (loop of 2000 calls).
-    - ``ik_dls_iters``: the iterations that call uses.
-    """
-    q = np.array([0.0, -0.1, 0.0, -2.2, 0.0, 2.1, np.pi / 4])
-    pos = np.empty(3)
-    rot = np.empty((3, 3))
-    fk_tcp(q, DEFAULT_TCP_OFFSET_M, pos, rot)
-    delta_rot = np.empty((3, 3))
-    rotvec_to_mat(np.array([0.05, 0.05, 0.05]), delta_rot)
-    target_pos = pos + 0.01
-    target_rot = delta_rot @ rot
-
-    def best_of(fn, n: int) -> float:
-        fn(1)  # warm-up: compile or load from cache
-        times = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            fn(n)
-            times.append((time.perf_counter() - t0) / n)
-        return min(times) * 1e6
-
-    fk_us = best_of(lambda n: _fk_jacobian_loop(q, DEFAULT_TCP_OFFSET_M, n), 20000)
-    ik_us = best_of(lambda n: _ik_loop(q, target_pos, target_rot, DEFAULT_TCP_OFFSET_M, n), 2000)
-    iters = _ik_loop(q, target_pos, target_rot, DEFAULT_TCP_OFFSET_M, 1)
-    return {"fk_jacobian_us": fk_us, "ik_dls_us": ik_us, "ik_dls_iters": float(iters)}

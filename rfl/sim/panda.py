@@ -9,20 +9,31 @@ header of the MJCF for the sources of every number.
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
-ASSET_PATH = Path(__file__).resolve().parent / "assets" / "panda.xml"
+# The arm's numbers live in the leaf module rfl.panda_spec (shared with the controller).
+from rfl.panda_spec import (
+    JOINT_LOWER_RAD,
+    JOINT_UPPER_RAD,
+    N_JOINTS,
+    TORQUE_LIMITS_NM,
+    TORQUE_RATE_LIMIT_NM_S,
+    VELOCITY_LIMITS_RAD_S,
+)
+from rfl.panda_spec import PANDA_MJCF_PATH as ASSET_PATH
 
-N_JOINTS = 7
-TORQUE_LIMITS_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
-VELOCITY_LIMITS_RAD_S = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
-TORQUE_RATE_LIMIT_NM_S = 1000.0
-JOINT_LOWER_RAD = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
-JOINT_UPPER_RAD = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+__all__ = [
+    "ASSET_PATH",
+    "JOINT_LOWER_RAD",
+    "JOINT_UPPER_RAD",
+    "N_JOINTS",
+    "TORQUE_LIMITS_NM",
+    "TORQUE_RATE_LIMIT_NM_S",
+    "VELOCITY_LIMITS_RAD_S",
+    "Panda",
+    "PandaObservables",
+]
 
 
 class Panda(composer.Entity):

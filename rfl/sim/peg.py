@@ -2,7 +2,8 @@
 
 Frames: the peg's body frame is the flange frame (z along the peg, away from the robot).
 The ``tcp`` site sits at the peg's tip, rotated -45 deg about z like Franka's default
-end-effector frame; the controller's end-effector commands refer to it (paper §V-A).
+end-effector frame (:data:`rfl.panda_spec.TCP_QUAT_IN_FLANGE`); the controller's
+end-effector commands refer to it (paper §V-A).
 The wrist F/T sensor (site ``ft_sensor``, at the flange face) measures the force and torque
 that the flange exerts on the peg, in the site frame, in N and Nm; it includes the peg's
 weight, as a real sensor does before taring.
@@ -15,10 +16,10 @@ import math
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
+from rfl.panda_spec import DEFAULT_TCP_OFFSET_M, TCP_QUAT_IN_FLANGE
 from rfl.sim import contact
 
-TCP_QUAT_IN_FLANGE = (math.cos(-math.pi / 8), 0.0, 0.0, math.sin(-math.pi / 8))
-"""Rotation of the tcp frame in the flange frame: -45 deg about z (w, x, y, z)."""
+__all__ = ["HAND_CAMERA_FOVY_DEG", "TCP_QUAT_IN_FLANGE", "Peg", "PegObservables"]
 
 HAND_CAMERA_FOVY_DEG = 58.0
 
@@ -32,7 +33,12 @@ class Peg(composer.Entity):
         mass_kg: peg mass.
     """
 
-    def _build(self, diameter_m: float = 0.025, length_m: float = 0.070, mass_kg: float = 0.05):
+    def _build(
+        self,
+        diameter_m: float = 0.025,
+        length_m: float = DEFAULT_TCP_OFFSET_M,
+        mass_kg: float = 0.05,
+    ):
         self._diameter_m = diameter_m
         self._length_m = length_m
         self._mjcf_root = mjcf.RootElement(model="peg")

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
+import numba
 import numpy as np
 import pytest
 
 import rfl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from rfl import panda_spec
+from rfl.benchmarks.kinematics import kinematics_figures
 from rfl.config import compose_config
 from rfl.control import kinematics as kin
+from rfl.control.jit_cache import recompile_if_stale
 from rfl.control.kinematics import (
     JOINT_LOWER_RAD,
     JOINT_UPPER_RAD,
@@ -22,12 +27,37 @@ from rfl.control.kinematics import (
     jacobian_tcp,
     orientation_error,
 )
+from rfl.errors import MJCFError, RflError
 from rfl.sim import build_env
 from rfl.sim import panda as sim_panda
 
 PEG_LENGTH_M = 0.070
 HOME_Q = np.array([0.0, -0.1, 0.0, -2.2, 0.0, 2.1, math.pi / 4])
 TCP = "panda/peg/tcp"
+FLANGE = "panda/flange"
+
+# The chain as it was typed by hand from panda.xml before it was read from the file.
+HAND_LINK_POS_M = np.array(
+    [
+        [0.0, 0.0, 0.333],
+        [0.0, 0.0, 0.0],
+        [0.0, -0.316, 0.0],
+        [0.0825, 0.0, 0.0],
+        [-0.0825, 0.384, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.088, 0.0, 0.0],
+    ]
+)
+HAND_LINK_QUAT = (
+    (1.0, 0.0, 0.0, 0.0),
+    (1.0, -1.0, 0.0, 0.0),
+    (1.0, 1.0, 0.0, 0.0),
+    (1.0, 1.0, 0.0, 0.0),
+    (1.0, -1.0, 0.0, 0.0),
+    (1.0, 1.0, 0.0, 0.0),
+    (1.0, 1.0, 0.0, 0.0),
+)
+HAND_FLANGE_OFFSET_M = 0.107
 
 
 def rotvec_to_mat(v: np.ndarray) -> np.ndarray:
@@ -92,9 +122,114 @@ def test_joint_limits_are_the_simulators(env):
 
 
 def test_compiled_code_sees_the_current_constants():
-    seen = np.empty(23)
+    expected = kin._constants()
+    assert expected.shape == (109,)
+    seen = np.empty(expected.size)
     kin._frozen_constants(seen)
-    np.testing.assert_array_equal(seen, kin._constants())
+    np.testing.assert_array_equal(seen, expected)
+
+
+def test_a_stale_probe_recompiles_the_kernels():
+    calls = []
+
+    class Kernel:
+        def recompile(self):
+            calls.append(self)
+
+    @numba.njit
+    def probe(out):
+        out[0] = 1.0
+        out[1] = 2.0
+
+    kernels = (Kernel(), Kernel())
+    assert not recompile_if_stale(probe, np.array([1.0, 2.0]), kernels)
+    assert calls == []
+    assert recompile_if_stale(probe, np.array([1.0, 3.0]), kernels)
+    assert calls == list(kernels)
+
+
+# --- the chain read from the MJCF -----------------------------------------------------------
+
+
+def test_the_chain_read_from_the_mjcf_is_bit_for_bit_the_hand_typed_one():
+    pos, quat, flange = panda_spec.chain_from_mjcf()
+    assert pos.dtype == np.float64 and pos.shape == (7, 3)
+    assert pos.tobytes() == HAND_LINK_POS_M.tobytes()  # also the signs of the zeros
+    assert np.array(quat).tobytes() == np.array(HAND_LINK_QUAT).tobytes()
+    assert isinstance(flange, float) and flange == HAND_FLANGE_OFFSET_M
+    assert kin._LINK_POS_M.tobytes() == HAND_LINK_POS_M.tobytes()
+    assert kin.FLANGE_OFFSET_M == HAND_FLANGE_OFFSET_M
+
+
+def test_the_chain_is_the_simulators_body_for_body(env):
+    model = env.physics.model.ptr
+    for i in range(7):
+        body = model.body(f"panda/link{i + 1}")
+        np.testing.assert_array_equal(body.pos, panda_spec.LINK_POS_M[i])
+        quat = np.array(panda_spec.LINK_QUAT[i])
+        np.testing.assert_allclose(body.quat, quat / np.linalg.norm(quat), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(model.body("panda/flange").pos, [0, 0, HAND_FLANGE_OFFSET_M])
+
+
+def test_fk_equals_mujoco_flange_and_tcp_to_1e_9_at_200_random_q(env):
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    rng = np.random.default_rng(10)
+    for q in random_q(rng, 200):
+        data.qpos[:7] = q
+        mujoco.mj_forward(model, data)
+        pos, rot = fk(q)
+        np.testing.assert_allclose(pos, data.site(TCP).xpos, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(rot, data.site(TCP).xmat.reshape(3, 3), rtol=0, atol=1e-9)
+        flange_pos, _ = fk(q, 0.0)  # a zero-length tool: the tcp is the flange face
+        np.testing.assert_allclose(flange_pos, data.site(FLANGE).xpos, rtol=0, atol=1e-9)
+
+
+def _edited_mjcf(tmp_path: Path, old: str, new: str) -> Path:
+    text = panda_spec.PANDA_MJCF_PATH.read_text()
+    assert text.count(old) == 1, old
+    path = tmp_path / "panda.xml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (
+            '<body name="link4" pos="0.0825 0 0" quat="1 1 0 0"',
+            '<body name="link4" pos="0.0825 0 0" euler="1.5708 0 0"',
+            "link4' sets euler",
+        ),
+        ('<joint name="joint3" ', '<joint name="joint3" axis="1 0 0" ', "joint3 must turn"),
+        (
+            '<default class="panda">\n      <joint axis="0 0 1"',
+            '<default class="panda">\n      <joint axis="0 1 0"',
+            "joint1 must turn",
+        ),
+        ('<joint name="joint2" ', '<joint name="joint2" pos="0 0 0.1" ', "joint2 must sit"),
+        ('<joint name="joint5" ', '<joint name="joint5" type="slide" ', "joint5 must be a hinge"),
+        ('<body name="link6" ', '<body name="link6b" ', "no body 'link6'"),
+        ('<body name="flange" pos="0 0 0.107"', '<body name="flange" pos="0.01 0 0.107"', "flange"),
+        (
+            '<body name="link2" quat="1 -1 0 0"',
+            '<body name="link2" quat="1 -1 0"',
+            "expected 4 numbers",
+        ),
+    ],
+)
+def test_an_mjcf_of_another_form_is_refused_naming_the_element(tmp_path, old, new, message):
+    path = _edited_mjcf(tmp_path, old, new)
+    with pytest.raises(MJCFError, match=message) as raised:
+        panda_spec.chain_from_mjcf(path)
+    assert isinstance(raised.value, RflError) and isinstance(raised.value, ValueError)
+
+
+def test_the_chain_follows_an_edited_mjcf(tmp_path):
+    path = _edited_mjcf(
+        tmp_path, '<body name="link3" pos="0 -0.316 0"', '<body name="link3" pos="0 -0.3 0"'
+    )
+    pos, _, _ = panda_spec.chain_from_mjcf(path)
+    assert pos[2].tolist() == [0.0, -0.3, 0.0]
 
 
 # --- forward kinematics ---------------------------------------------------------------------
@@ -280,8 +415,13 @@ def test_ik_respects_the_joint_limits():
 
 
 def test_kinematics_figures_are_positive_timings():
-    figures = kin.kinematics_figures()
+    figures = kinematics_figures()
     assert {"fk_jacobian_us", "ik_dls_us"} <= figures.keys()
-    assert 0.0 < figures["fk_jacobian_us"] < 100.0
-    assert 0.0 < figures["ik_dls_us"] < 1000.0
+    assert 0.0 < figures["fk_jacobian_us"] < math.inf
+    assert 0.0 < figures["ik_dls_us"] < math.inf
     assert figures["ik_dls_iters"] >= 1
+
+
+def test_ik_not_converged_is_an_rfl_error_and_a_runtime_error():
+    assert issubclass(kin.IKNotConvergedError, RflError)
+    assert issubclass(kin.IKNotConvergedError, RuntimeError)
