@@ -137,7 +137,7 @@ def main() -> None:
     print(summary.to_string(index=False))
     if rows:
         from rfl.analysis.figures import learning_curves, save
-        from rfl.analysis.results import load_metrics
+        from rfl.analysis.loading import load_metrics
 
         metrics = load_metrics(OUT)
         # One curve per setting: a setting with extra overrides is labelled by its folder

@@ -21,7 +21,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from rfl.analysis.results import ALLOW_FLAGS, ResultsError, allow_flag, collect, describe
+from rfl.analysis.checks import ALLOW_FLAGS, allow_flag, describe
+from rfl.analysis.collection import collect
+from rfl.analysis.schema import ResultsError
 
 
 def add_allow_arguments(parser: argparse.ArgumentParser) -> None:

@@ -28,8 +28,11 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from rfl.analysis import figures, results
-from rfl.analysis.results import ResultsError
+from rfl.analysis import figures, summaries
+from rfl.analysis.collection import collect
+from rfl.analysis.loading import load_results
+from rfl.analysis.schema import ResultsError
+from rfl.analysis.table1 import table1_data
 from rfl.collect import add_allow_arguments, allowed_kinds
 
 
@@ -44,7 +47,7 @@ class FigureSpec:
 
 def _curves(std_factor: float) -> FigureSpec:
     def summarize(args: argparse.Namespace, metrics: pd.DataFrame, _: object) -> pd.DataFrame:
-        return results.summarize_curves(
+        return summaries.summarize_curves(
             metrics, split=args.split, std_factor=std_factor, bin_episodes=args.bin_episodes
         )
 
@@ -56,7 +59,7 @@ def _curves(std_factor: float) -> FigureSpec:
 
 
 def _iqm_summary(args: argparse.Namespace, metrics: pd.DataFrame, _: object) -> pd.DataFrame:
-    return results.summarize_curves(
+    return summaries.summarize_curves(
         metrics,
         statistic="iqm",
         split=args.split,
@@ -79,7 +82,7 @@ def _fig6_summary(
             f"fig6 needs the curriculum table: '{args.results}' has no "
             "results_curriculum.csv beside it; pass the sweep directory instead"
         )
-    return results.summarize_curriculum(curriculum, std_factor=0.25)
+    return summaries.summarize_curriculum(curriculum, std_factor=0.25)
 
 
 def _fig6_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:
@@ -100,7 +103,7 @@ def _fig7_summary(
     columns = ["uncertainty", "variant", "quantity", "episode", "n_seeds", "center"]
     parts = []
     if not curriculum.empty:  # runs shorter than one window (scale=smoke) have no history
-        history = results.summarize_curriculum(
+        history = summaries.summarize_curriculum(
             curriculum, std_factor=0.5, quantities=["ori_std", "success_rate"]
         )
         history["quantity"] = history["quantity"].replace({"success_rate": "train_success"})
@@ -119,7 +122,7 @@ def _fig7_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:
 
 
 def _table1_summary(args: argparse.Namespace, *_: object) -> pd.DataFrame:
-    return results.table1_data(args.conf)
+    return table1_data(args.conf)
 
 
 def _table1_draw(_: argparse.Namespace, data: pd.DataFrame) -> Figure:
@@ -177,9 +180,9 @@ def load(path: Path, allow: Sequence[str]) -> tuple[pd.DataFrame, pd.DataFrame |
     """The metrics and curriculum tables of RESULTS: a sweep directory (collected in memory
     with the checks of ``rfl.collect``) or a ``results.csv`` (its curriculum table beside it)."""
     if path.is_dir():
-        collected = results.collect(path, allow=allow, write=False)
+        collected = collect(path, allow=allow, write=False)
         return collected.metrics, collected.curriculum
-    return results.load_results(path)
+    return load_results(path)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

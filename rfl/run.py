@@ -249,7 +249,7 @@ def render_only(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = No
 def plot_run(run_dir: Path, title: str) -> None:
     """The run's learning curve (evaluation split; its first point is the controller alone)."""
     from rfl.analysis.figures import learning_curves, save
-    from rfl.analysis.results import load_metrics
+    from rfl.analysis.loading import load_metrics
 
     metrics = load_metrics(run_dir)
     metrics["finished"] = True  # trained to the end: its last evaluation is the final one

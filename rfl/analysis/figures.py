@@ -1,4 +1,4 @@
-"""The paper's figures, drawn from the summaries of :mod:`rfl.analysis.results`.
+"""The paper's figures, drawn from the summaries of :mod:`rfl.analysis.summaries`.
 
 Figures are built as ``matplotlib.figure.Figure`` objects on the Agg canvas, without pyplot
 (no global figure registry, no display needed). Each function returns the figure; the
@@ -24,7 +24,9 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from rfl.analysis import results
+from rfl.analysis import summaries
+from rfl.analysis.schema import uncertainty_order
+from rfl.analysis.table1 import table1_data
 
 PANEL_SIZE_IN = (4.8, 3.8)
 """Width and height of one panel, inches."""
@@ -155,14 +157,14 @@ def _style_curve_axes(ax: Axes, uncertainty: str, split: str, first: bool) -> No
 def draw_curves(
     summary: pd.DataFrame, *, shaded: bool, split: str = "eval", title: str = ""
 ) -> Figure:
-    """Draw :func:`results.summarize_curves` rows: a panel per uncertainty, a line per variant.
+    """Draw :func:`summaries.summarize_curves` rows: a panel per uncertainty, a line per variant.
 
     ``shaded`` fills ``[lower, upper]``; otherwise draws error bars. A variant with one
     seed gets a plain line. Each variant has its paper name, colour and marker
     (:func:`variant_styles`); its final evaluation (rows with ``final``) is a star of its
     colour at its episode, not joined to the curve. The title ends with the seed count.
     """
-    uncs = results.uncertainty_order(summary["uncertainty"])
+    uncs = uncertainty_order(summary["uncertainty"])
     styles = variant_styles(list(summary["variant"]))
     final = summary["final"].astype(bool) if "final" in summary else summary["episode"] < 0
     fig, axes = new_figure(len(uncs))
@@ -250,16 +252,16 @@ def learning_curves(
     """Success rate against training episodes, mean over seeds with ``std_factor`` std bars.
 
     The first point of each curve (episode 0) is the controller alone, zero-shot. Episodes
-    are aligned across seeds by :func:`results.align_curves`.
+    are aligned across seeds by :func:`summaries.align_curves`.
 
     Args:
-        metrics: rows of :func:`results.load_metrics`.
+        metrics: rows of :func:`rfl.analysis.loading.load_metrics`.
         std_factor: error bar half-width in stds (Fig. 3: 0.5, Fig. 5: 0.25).
         split: ``"eval"`` or ``"train"``.
-        bin_episodes: see :func:`results.align_curves`.
+        bin_episodes: see :func:`summaries.align_curves`.
         title: the figure title; default names the statistic.
     """
-    summary = results.summarize_curves(
+    summary = summaries.summarize_curves(
         metrics, statistic="mean", split=split, std_factor=std_factor, bin_episodes=bin_episodes
     )
     title = title or f"mean, error bars {std_factor:g} std"
@@ -279,13 +281,13 @@ def iqm_curves(
     """Success rate against episodes: IQM over seeds, shaded stratified bootstrap interval.
 
     Args:
-        metrics: rows of :func:`results.load_metrics`.
+        metrics: rows of :func:`rfl.analysis.loading.load_metrics`.
         rng: the bootstrap's random generator.
         split, bin_episodes: as in :func:`learning_curves`.
         confidence, n_bootstrap: the interval's coverage and sample count.
         title: the figure title; default names the statistic.
     """
-    summary = results.summarize_curves(
+    summary = summaries.summarize_curves(
         metrics,
         statistic="iqm",
         split=split,
@@ -304,7 +306,7 @@ def curriculum_panels(summary: pd.DataFrame) -> list[tuple[str, str]]:
     With Table I this gives position/pos_std, orientation/ori_std, both/pos_std, both/ori_std.
     """
     panels = []
-    for unc in results.uncertainty_order(summary["uncertainty"]):
+    for unc in uncertainty_order(summary["uncertainty"]):
         for q in QUANTITY_LABELS:
             rows = summary[(summary["uncertainty"] == unc) & (summary["quantity"] == q)]
             if not rows.empty and np.any(rows["center"].to_numpy() != 0.0):
@@ -321,20 +323,20 @@ def curriculum_histories(
     per variant with a ``std_factor`` std band.
 
     Args:
-        curriculum: rows of :func:`results.load_curriculum`.
+        curriculum: rows of :func:`rfl.analysis.loading.load_curriculum`.
         std_factor: band half-width in stds (the paper: 0.25).
         title: the figure title.
     """
-    summary = results.summarize_curriculum(curriculum, std_factor=std_factor)
+    summary = summaries.summarize_curriculum(curriculum, std_factor=std_factor)
     return draw_curriculum(
         summary, title=title or f"curriculum of the training envs, bands {std_factor:g} std"
     )
 
 
 def draw_curriculum(summary: pd.DataFrame, *, title: str = "") -> Figure:
-    """Draw :func:`results.summarize_curriculum` rows: a panel per (uncertainty, quantity)."""
+    """Draw :func:`summaries.summarize_curriculum` rows: a panel per (uncertainty, quantity)."""
     panels = curriculum_panels(summary) or [
-        (u, "pos_std") for u in results.uncertainty_order(summary["uncertainty"])
+        (u, "pos_std") for u in uncertainty_order(summary["uncertainty"])
     ]
     styles = variant_styles(list(summary["variant"]))
     fig, axes = new_figure(len(panels), sharey=False)
@@ -437,7 +439,7 @@ def _cell(value: object) -> str:
 
 def table1_cells(data: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
     """Header and body of Table I: quantity (shown once per group), stage, one column per
-    uncertainty of :func:`results.table1_data`."""
+    uncertainty of :func:`rfl.analysis.table1.table1_data`."""
     header = ["Parameter", "", *[TABLE1_COLUMN_LABELS.get(c, c) for c in data.columns]]
     body, previous = [], None
     for (quantity, stage), row in zip(data.index, data.itertuples(index=False), strict=True):
@@ -451,9 +453,9 @@ def table1(data: pd.DataFrame | None = None) -> Figure:
     """Table I as a matplotlib table.
 
     Args:
-        data: :func:`results.table1_data`'s frame; default reads ``conf/``.
+        data: :func:`rfl.analysis.table1.table1_data`'s frame; default reads ``conf/``.
     """
-    data = results.table1_data() if data is None else data
+    data = table1_data() if data is None else data
     header, body = table1_cells(data)
     fig = Figure(figsize=(7.5, 3.2), dpi=DPI)
     FigureCanvasAgg(fig)

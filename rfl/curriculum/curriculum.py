@@ -50,7 +50,8 @@ HISTORY_COLUMNS: tuple[str, ...] = (
     "ori_std",
     "change",
 )
-"""Columns of :meth:`Curriculum.history_rows`, in order."""
+"""Columns of :meth:`Curriculum.history_rows`, in order; also those of a run's ``curriculum.csv``
+(:data:`rfl.analysis.schema.CURRICULUM_COLUMNS`)."""
 
 _DECIMALS = 12
 """Stds are rounded to 1e-12 (m or rad) so that grid values print as typed (0.009, not

@@ -35,7 +35,7 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from rfl.analysis.results import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
+from rfl.analysis.schema import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
 from rfl.cores import episode_workers
 from rfl.curriculum import make_curriculum
 from rfl.learn.batch import episode_batch
@@ -56,7 +56,7 @@ from rfl.learn.rollout import (
 )
 
 METRICS_COLUMNS = [*METRIC_COLUMNS, "episodes", "faults"]
-"""``metrics.csv``: the columns that :mod:`rfl.analysis.results` reads, then the number of
+"""``metrics.csv``: the columns that :mod:`rfl.analysis.loading` reads, then the number of
 episodes behind each success rate and how many of them ended in a physics fault."""
 LEARNER_STATS = (
     "policy_loss",

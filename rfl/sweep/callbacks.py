@@ -24,7 +24,8 @@ class CollectAndPlot(Callback):
     """``on_multirun_end``: ``rfl.collect`` the sweep, then ``rfl.plot`` its figure."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from rfl.analysis.results import ResultsError, collect
+        from rfl.analysis.collection import collect
+        from rfl.analysis.schema import ResultsError
         from rfl.plot import main as plot_main
 
         sweep_dir = Path(str(config.hydra.sweep.dir))

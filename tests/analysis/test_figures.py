@@ -17,8 +17,9 @@ from matplotlib.collections import PolyCollection
 from matplotlib.container import ErrorbarContainer
 
 from rfl import plot
-from rfl.analysis import figures, results
-from rfl.analysis.results import collect
+from rfl.analysis import figures, loading, summaries, table1
+from rfl.analysis.collection import collect
+from rfl.analysis.schema import ResultsError
 from rfl.plot import main as plot_main
 from tests.analysis.test_results import (
     EVAL_EPISODES,
@@ -41,7 +42,7 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def metrics(sweep: Path) -> pd.DataFrame:
-    return results.load_metrics(sweep)
+    return loading.load_metrics(sweep)
 
 
 def labelled(ax: Axes) -> list[str]:
@@ -113,7 +114,7 @@ def test_a_single_seed_variant_has_no_error_bars(sweep, tmp_path):
     for seed in SEEDS[1:]:
         for unc in UNCERTAINTIES:
             shutil.rmtree(single / unc / "effort" / f"seed_{seed}")
-    df = results.load_metrics(single)
+    df = loading.load_metrics(single)
     fig = figures.learning_curves(df)
     for ax in fig.axes:
         assert sorted(labelled(ax)) == ["joint effort action (1 seed)", "joint space hybrid"]
@@ -124,7 +125,7 @@ def test_a_single_seed_variant_has_no_error_bars(sweep, tmp_path):
 
 def test_three_uncertainties_give_three_panels_in_paper_order(tmp_path):
     sweep = make_sweep(tmp_path / "s3", uncertainties=("both", "orientation", "position"))
-    fig = figures.learning_curves(results.load_metrics(sweep))
+    fig = figures.learning_curves(loading.load_metrics(sweep))
     assert [ax.get_title() for ax in fig.axes] == [
         figures.UNCERTAINTY_TITLES[u] for u in ("position", "orientation", "both")
     ]
@@ -141,7 +142,7 @@ def test_iqm_curves_shade_the_bootstrap_interval(metrics):
 
 
 def test_curriculum_histories_panels_follow_table_I(sweep):
-    fig = figures.curriculum_histories(results.load_curriculum(sweep))
+    fig = figures.curriculum_histories(loading.load_curriculum(sweep))
     # position: pos_std; both: pos_std and ori_std (the always-zero ori_std of position is left out)
     assert [ax.get_ylabel() for ax in fig.axes] == [
         figures.QUANTITY_LABELS["pos_std"],
@@ -154,7 +155,7 @@ def test_curriculum_histories_panels_follow_table_I(sweep):
 
 
 def test_table1_figure_holds_the_paper_values(tmp_path):
-    header, body = figures.table1_cells(results.table1_data())
+    header, body = figures.table1_cells(table1.table1_data())
     assert header[2:] == ["Only\nposition", "Only\norientation", "Both\nunc. types"]
     assert body[1] == ["", "Evaluation", "0.016", "0", "0.015"]
     assert body[4] == ["", "Evaluation", "0", "0.15", "0.1"]
@@ -174,11 +175,11 @@ def test_table1_reads_a_given_conf_dir(tmp_path):
     )
     (tmp_path / "curriculum").mkdir()
     (tmp_path / "curriculum" / "adaptive.yaml").write_text("lower: 0.5\nupper: 0.8\n")
-    data = results.table1_data(tmp_path, uncertainties=["position"])
+    data = table1.table1_data(tmp_path, uncertainties=["position"])
     assert data.loc[("pos_std_m", "increment"), "position"] == pytest.approx(0.0005)
     assert data.loc[("success_rate_bounds", ""), "position"] == (0.5, 0.8)
-    with pytest.raises(results.ResultsError, match=r"both\.yaml"):
-        results.table1_data(tmp_path, uncertainties=["both"])
+    with pytest.raises(ResultsError, match=r"both\.yaml"):
+        table1.table1_data(tmp_path, uncertainties=["both"])
 
 
 # --- python -m rfl.plot ---------------------------------------------------------------------
@@ -334,7 +335,7 @@ def cielab_distance(a: str, b: str) -> float:
 )
 def test_curves_use_the_papers_names_and_distinct_colours_and_markers(tmp_path, variants, expected):
     sweep = make_sweep(tmp_path / "s", variants=variants, uncertainties=("both",))
-    fig = figures.learning_curves(results.load_metrics(sweep))
+    fig = figures.learning_curves(loading.load_metrics(sweep))
     ax = fig.axes[0]
     assert sorted(labelled(ax)) == expected
     lines = [bar.lines[0] for bar in errorbars(ax)]
@@ -353,13 +354,13 @@ def test_curves_use_the_papers_names_and_distinct_colours_and_markers(tmp_path, 
 
 
 def test_the_title_names_the_seed_count(sweep, tmp_path):
-    fig = figures.learning_curves(results.load_metrics(sweep))
+    fig = figures.learning_curves(loading.load_metrics(sweep))
     assert fig._suptitle.get_text().endswith(f"({len(SEEDS)} seeds)")
     assert plot_main(["fig5", str(sweep), "--out", str(tmp_path)]) == 0
     uneven = tmp_path / "uneven"
     shutil.copytree(sweep, uneven)
     shutil.rmtree(uneven / "both" / "effort" / "seed_2")
-    summary = results.summarize_curves(
+    summary = summaries.summarize_curves(
         collect(uneven, allow=["missing_seeds"], write=False).metrics
     )
     fig = figures.draw_curves(summary, shaded=False, title="t")
@@ -398,7 +399,7 @@ def test_figures_are_written_at_150_dpi_or_more_beside_a_pdf(metrics, tmp_path):
 
 
 def test_fig6_and_fig7_name_variants_and_seeds(sweep, tmp_path):
-    fig = figures.curriculum_histories(results.load_curriculum(sweep))
+    fig = figures.curriculum_histories(loading.load_curriculum(sweep))
     assert sorted(labelled(fig.axes[0])) == names(VARIANTS)
     assert fig._suptitle.get_text().endswith(f"({len(SEEDS)} seeds)")
     assert plot_main(["fig7", str(sweep), "--out", str(tmp_path)]) == 0

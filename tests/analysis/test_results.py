@@ -11,8 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rfl.analysis import results
-from rfl.analysis.results import ResultsError, collect
+from rfl.analysis import checks, loading, schema, summaries, table1
+from rfl.analysis.collection import collect
+from rfl.analysis.schema import ResultsError
 from rfl.collect import main as collect_main
 from rfl.errors import RflError
 
@@ -144,18 +145,18 @@ def n_runs() -> int:
 
 
 def test_find_runs_at_any_depth(sweep: Path):
-    runs = results.find_runs(sweep)
+    runs = loading.find_runs(sweep)
     assert len(runs) == n_runs()
     assert all((r / "metrics.csv").is_file() for r in runs)
 
 
 def test_find_runs_on_missing_dir_names_it(tmp_path: Path):
     with pytest.raises(ResultsError, match="nope"):
-        results.find_runs(tmp_path / "nope")
+        loading.find_runs(tmp_path / "nope")
 
 
 def test_load_metrics_adds_run_dir_and_keeps_strings(sweep: Path):
-    df = results.load_metrics(sweep)
+    df = loading.load_metrics(sweep)
     assert len(df) == n_runs() * (2 * len(EVAL_EPISODES) + 1)  # + the final evaluation
     assert df["run_dir"].nunique() == n_runs()
     assert set(df["run_dir"]) >= {"position/hybrid/seed_0", "both/effort/seed_2"}
@@ -169,7 +170,7 @@ def test_load_metrics_names_a_missing_column(sweep: Path):
     path = sweep / "both" / "effort" / "seed_1" / "metrics.csv"
     pd.read_csv(path).drop(columns=["ori_std"]).to_csv(path, index=False)
     with pytest.raises(ResultsError, match=r"seed_1.*ori_std"):
-        results.load_metrics(sweep)
+        loading.load_metrics(sweep)
 
 
 def test_load_metrics_refuses_a_run_mixing_seeds(sweep: Path):
@@ -178,19 +179,19 @@ def test_load_metrics_refuses_a_run_mixing_seeds(sweep: Path):
     df.loc[0, "seed"] = 7
     df.to_csv(path, index=False)
     with pytest.raises(ResultsError, match="mixes seed"):
-        results.load_metrics(sweep)
+        loading.load_metrics(sweep)
 
 
 def test_load_curriculum_carries_run_identity(sweep: Path):
-    cur = results.load_curriculum(sweep)
+    cur = loading.load_curriculum(sweep)
     assert cur.groupby("run_dir").ngroups == n_runs()
     assert set(cur["variant"]) == set(VARIANTS)
     assert set(cur["env_id"]) == {0, 1}
 
 
 def test_load_provenance_keyed_like_metrics(sweep: Path):
-    prov = results.load_provenance(sweep)
-    assert set(prov) == set(results.load_metrics(sweep)["run_dir"])
+    prov = loading.load_provenance(sweep)
+    assert set(prov) == set(loading.load_metrics(sweep)["run_dir"])
     assert prov["position/hybrid/seed_0"]["git_commit"] == "abc123"
 
 
@@ -210,7 +211,7 @@ def test_collect_writes_table_curriculum_and_provenance(sweep: Path, tmp_path: P
         out.with_name("results_curriculum.csv"),
         out.with_name("results_provenance.json"),
     ]
-    table, curriculum = results.load_results(out)
+    table, curriculum = loading.load_results(out)
     assert len(table) == n_runs() * (2 * len(EVAL_EPISODES) + 1)
     assert table["config_hash"].eq("0123").all()
     assert curriculum is not None and curriculum["run_dir"].nunique() == n_runs()
@@ -227,7 +228,7 @@ def test_collect_default_out_is_in_the_sweep(sweep: Path):
     assert (sweep / "results.csv").is_file()
     assert got.written[0] == sweep / "results.csv"
     # Collecting again does not mistake the results table for a run.
-    assert len(results.find_runs(sweep)) == n_runs()
+    assert len(loading.find_runs(sweep)) == n_runs()
 
 
 def test_collect_in_memory_writes_nothing(sweep: Path):
@@ -258,7 +259,7 @@ def test_refuses_duplicate_seeds_naming_them(sweep: Path):
 
 def test_duplicates_are_not_allowed_by_other_flags(sweep: Path):
     shutil.copytree(sweep / "both" / "hybrid" / "seed_1", sweep / "both" / "hybrid" / "again")
-    others = [k for k in results.ALLOW_FLAGS if k != "duplicates"]
+    others = [k for k in checks.ALLOW_FLAGS if k != "duplicates"]
     err = refusal(sweep, allow=others)
     assert [i.kind for i in err.issues] == ["duplicates"]
     got = collect(sweep, allow=["duplicates"])
@@ -365,16 +366,16 @@ def test_unknown_allow_kind_is_rejected(sweep: Path):
 
 
 def test_check_results_on_a_clean_sweep_is_empty(sweep: Path):
-    assert results.check_results(results.load_metrics(sweep), results.load_provenance(sweep)) == []
+    assert checks.check_results(loading.load_metrics(sweep), loading.load_provenance(sweep)) == []
 
 
 # --- summaries ------------------------------------------------------------------------------
 
 
 def test_align_curves_exact_schedule(sweep: Path):
-    df = results.load_metrics(sweep)
+    df = loading.load_metrics(sweep)
     g = df[(df["variant"] == "hybrid") & (df["uncertainty"] == "both") & (df["split"] == "eval")]
-    episodes, scores, runs = results.align_curves(g)
+    episodes, scores, runs = summaries.align_curves(g)
     assert list(episodes) == list(EVAL_EPISODES)
     assert scores.shape == (len(SEEDS), len(EVAL_EPISODES))
     assert len(runs) == len(SEEDS)
@@ -388,20 +389,20 @@ def test_align_curves_bins_different_schedules_and_drops_incomplete_bins():
             "success_rate": [0.1, 0.3, 0.5, 0.7, 0.2, 0.4, 0.6],
         }
     )
-    episodes, scores, runs = results.align_curves(rows)
+    episodes, scores, runs = summaries.align_curves(rows)
     assert list(episodes) == [0, 50, 100]  # 150: run b never got there
     assert runs == ["a", "b"]
     np.testing.assert_allclose(scores, [[0.1, 0.3, 0.5], [0.2, 0.4, 0.6]])
 
 
 def test_episode_bins():
-    got = results.episode_bins(np.array([0, 1, 50, 51, 100]), 50)
+    got = summaries.episode_bins(np.array([0, 1, 50, 51, 100]), 50)
     assert list(got) == [0, 50, 50, 100, 100]
 
 
 def test_summarize_curves_mean_matches_hand_computation(sweep: Path):
-    df = results.load_metrics(sweep)
-    s = results.summarize_curves(df, std_factor=0.25)
+    df = loading.load_metrics(sweep)
+    s = summaries.summarize_curves(df, std_factor=0.25)
     # The curve's points, and the final evaluation of each (variant, uncertainty) apart.
     assert len(s) == len(VARIANTS) * len(UNCERTAINTIES) * (len(EVAL_EPISODES) + 1)
     final = s[s["final"]]
@@ -420,20 +421,22 @@ def test_summarize_curves_mean_matches_hand_computation(sweep: Path):
 
 
 def test_summarize_curves_iqm_needs_rng_and_gives_intervals(sweep: Path):
-    df = results.load_metrics(sweep)
+    df = loading.load_metrics(sweep)
     with pytest.raises(ValueError, match="rng"):
-        results.summarize_curves(df, statistic="iqm")
-    s = results.summarize_curves(df, statistic="iqm", n_bootstrap=200, rng=np.random.default_rng(0))
+        summaries.summarize_curves(df, statistic="iqm")
+    s = summaries.summarize_curves(
+        df, statistic="iqm", n_bootstrap=200, rng=np.random.default_rng(0)
+    )
     assert (s["lower"] <= s["center"] + 1e-12).all() and (s["center"] <= s["upper"] + 1e-12).all()
 
 
 def test_summarize_curves_unknown_split(sweep: Path):
     with pytest.raises(ResultsError, match="split 'test'"):
-        results.summarize_curves(results.load_metrics(sweep), split="test")
+        summaries.summarize_curves(loading.load_metrics(sweep), split="test")
 
 
 def test_summarize_curriculum_holds_steps_and_averages(sweep: Path):
-    s = results.summarize_curriculum(results.load_curriculum(sweep))
+    s = summaries.summarize_curriculum(loading.load_curriculum(sweep))
     assert set(s["quantity"]) == {"pos_std", "ori_std"}
     pos = s[(s["uncertainty"] == "position") & (s["quantity"] == "pos_std")]
     assert pos["n_histories"].unique().tolist() == [len(SEEDS) * 2]
@@ -443,12 +446,14 @@ def test_summarize_curriculum_holds_steps_and_averages(sweep: Path):
 
 
 def test_hold_is_a_step_function():
-    got = results._hold(np.array([0, 10, 20]), np.array([1.0, 2.0, 3.0]), np.array([0, 5, 10, 25]))
+    got = summaries._hold(
+        np.array([0, 10, 20]), np.array([1.0, 2.0, 3.0]), np.array([0, 5, 10, 25])
+    )
     assert list(got) == [1.0, 1.0, 2.0, 3.0]
 
 
 def test_table1_data_matches_the_paper():
-    t = results.table1_data()
+    t = table1.table1_data()
     assert list(t.columns) == ["position", "orientation", "both"]
     assert t.loc[("pos_std_m", "eval")].tolist() == pytest.approx([0.016, 0.0, 0.015])
     assert t.loc[("ori_std_rad", "initial")].tolist() == pytest.approx([0.0, 0.05, 0.05])
@@ -490,8 +495,8 @@ def test_cli_collect_help_lists_allow_flags(capsys):
         collect_main(["--help"])
     assert info.value.code == 0
     out = capsys.readouterr().out
-    for kind in results.ALLOW_FLAGS:
-        assert results.allow_flag(kind) in out
+    for kind in checks.ALLOW_FLAGS:
+        assert checks.allow_flag(kind) in out
 
 
 # --- a sweep's plan and malformed cells ----------------------------------------------------
@@ -526,9 +531,9 @@ def test_refuses_a_sweep_whose_highest_seed_is_missing_as_its_plan_shows(sweep: 
         for variant in VARIANTS:
             shutil.rmtree(sweep / unc / variant / "seed_2")
     # Seeds 0 and 1 everywhere: no gap, every group the same set; only the plan tells.
-    (sweep / results.PLAN_FILE).rename(sweep / "plan.json")
-    assert results.check_results(results.load_metrics(sweep), results.load_provenance(sweep)) == []
-    (sweep / "plan.json").rename(sweep / results.PLAN_FILE)
+    (sweep / schema.PLAN_FILE).rename(sweep / "plan.json")
+    assert checks.check_results(loading.load_metrics(sweep), loading.load_provenance(sweep)) == []
+    (sweep / "plan.json").rename(sweep / schema.PLAN_FILE)
     err = refusal(sweep)
     assert [i.kind for i in err.issues] == ["missing_seeds"]
     msg = str(err)
@@ -541,7 +546,7 @@ def test_refuses_a_sweep_whose_highest_seed_is_missing_as_its_plan_shows(sweep: 
 def test_a_plan_is_the_union_of_the_sweeps_launches(sweep: Path):
     plan(sweep, SEEDS)
     plan(sweep, [0])  # a relaunch of seed 0 only: seeds 1 and 2 stay planned
-    assert set(results.load_plan(sweep).values()) == set(SEEDS)
+    assert set(loading.load_plan(sweep).values()) == set(SEEDS)
     assert collect(sweep).issues == []
 
 
