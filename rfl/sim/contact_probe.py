@@ -9,12 +9,12 @@ controller. A sideways force can press the peg against the bore wall while it sl
 Penetration is MuJoCo's contact distance (negative when geoms overlap); the worst one over
 the run is reported.
 
-Run ``python -m rfl.sim.contact_probe`` to print the three measurements of docs/world.md.
+``python experiments/contact_probe.py`` prints the measurements of docs/world.md with it;
+``python -m rfl.demo`` writes them to ``contact.json``.
 """
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 
 import mujoco
@@ -133,34 +133,3 @@ def press(
         lateral_offset_m=float(np.hypot(tip[0], tip[1])),
         warnings=int(sum(w.number for w in data.warning)),
     )
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Print the three contact measurements reported in docs/world.md."""
-    from rfl.config import compose_config
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. world.bore_sectors=16")
-    args = parser.parse_args(argv)
-    world = compose_config(args.overrides).world
-    aligned = press(world, force_n=20.0, lateral_force_n=2.0, start_height_m=-0.002)
-    off_axis = press(world, offset_xy_m=(0.002, 0.0), force_n=50.0, lateral_free=False)
-    rows = [
-        (
-            "aligned peg at 20 N, 2 N against the wall: worst penetration",
-            f"{aligned.max_penetration_m * 1e3:.3f} mm",
-        ),
-        (
-            "aligned peg at 20 N: tip depth / bore depth",
-            f"{aligned.tip_depth_m * 1e3:.2f} / {aligned.bore_depth_m * 1e3:.1f} mm",
-        ),
-        ("2 mm off axis at 50 N: tip depth", f"{off_axis.tip_depth_m * 1e3:.3f} mm"),
-        ("2 mm off axis at 50 N: worst penetration", f"{off_axis.max_penetration_m * 1e3:.3f} mm"),
-        ("MuJoCo warnings (both runs)", str(aligned.warnings + off_axis.warnings)),
-    ]
-    for label, value in [("measurement", "value"), *rows]:
-        print(f"{label:<64}{value:>16}")
-
-
-if __name__ == "__main__":
-    main()

@@ -1,7 +1,7 @@
 """Paper Fig. 1b, measured: a residual sized to shift the tcp 1 cm sideways in
 "move to pre-insert pose".
 
-Measured here (python -m rfl.residual.mechanism), settled sideways displacement:
+Measured with ``python experiments/mechanism.py``, settled sideways displacement:
 
     mode             impedance   adaptive
     effort            10.04 mm    2.16 mm
@@ -18,9 +18,20 @@ still move the peg by 1 cm: the paper's expectation holds for the adaptive contr
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import pytest
 
-from rfl.residual.mechanism import settled_displacements
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "mechanism.py"
+
+
+def settled_displacements(controller: str) -> dict[str, float]:
+    """``settled_displacements`` of the measurement script ``experiments/mechanism.py``."""
+    spec = importlib.util.spec_from_file_location("mechanism", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.settled_displacements(controller)
 
 
 @pytest.mark.slow

@@ -12,8 +12,10 @@ In ``move_to_preinsert`` the policy applies one constant residual, sized to shif
 
 The state machine is made to hold the pre-insert pose (its goal tolerance is set to zero
 and its timeout to 6 s), and the tcp's settled sideways displacement against a zero-residual
-run is read 5 s after the motion ended. ``python -m rfl.residual.mechanism`` prints the
-table for both controllers.
+run is read 5 s after the motion ended, for both controllers; the table is in
+docs/residual.md and the test ``tests/residual/test_mechanism.py`` checks it.
+
+Usage: ``python experiments/mechanism.py`` (prints the table).
 """
 
 from __future__ import annotations
