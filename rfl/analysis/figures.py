@@ -145,12 +145,14 @@ def save(fig: Figure, path_stem: str | Path) -> list[Path]:
     return paths
 
 
-def _style_curve_axes(ax: Axes, uncertainty: str, split: str, first: bool) -> None:
-    ax.set_title(UNCERTAINTY_TITLES.get(uncertainty, uncertainty))
+def _style_axes(ax: Axes, ylabel: str | None, uncertainty: str | None = None) -> None:
+    """A panel against training episodes: the title of ``uncertainty`` (none if ``None``),
+    ``ylabel`` (none if ``None``) and a light grid."""
+    if uncertainty is not None:
+        ax.set_title(UNCERTAINTY_TITLES.get(uncertainty, uncertainty))
     ax.set_xlabel("training episodes")
-    if first:
-        ax.set_ylabel(f"success rate ({split})")
-    ax.set_ylim(-0.05, 1.05)
+    if ylabel is not None:
+        ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
 
 
@@ -188,7 +190,8 @@ def draw_curves(
                 yerr = np.vstack([y - c["lower"].to_numpy(), c["upper"].to_numpy() - y])
                 ax.errorbar(x, y, yerr=yerr, fmt=fmt, ms=4, capsize=2, color=color, label=label)
             _draw_final(ax, rows[final.loc[rows.index]], color)
-        _style_curve_axes(ax, unc, split, first=i == 0)
+        _style_axes(ax, f"success rate ({split})" if i == 0 else None, unc)
+        ax.set_ylim(-0.05, 1.05)
     handles, labels = _legend_entries(axes)
     if final.any():
         from matplotlib.lines import Line2D
@@ -357,10 +360,7 @@ def draw_curriculum(summary: pd.DataFrame, *, title: str = "") -> Figure:
             )
             if int(c["n_histories"].iloc[0]) > 1:
                 ax.fill_between(x, c["lower"], c["upper"], color=color, alpha=0.2, lw=0)
-        ax.set_title(UNCERTAINTY_TITLES.get(unc, unc))
-        ax.set_xlabel("training episodes")
-        ax.set_ylabel(QUANTITY_LABELS[q])
-        ax.grid(alpha=0.3)
+        _style_axes(ax, QUANTITY_LABELS[q], unc)
     handles, labels = _legend_entries(axes)
     _figure_legend(fig, axes, handles, labels)
     seeds = seed_count_text(summary["n_seeds"]) if "n_seeds" in summary else ""
@@ -383,9 +383,7 @@ def protocol_figure(summary: pd.DataFrame) -> Figure:
         ax.fill_between(x, rows["lower"], rows["upper"], color="C0", alpha=0.25, lw=0)
         if rows.empty:
             ax.text(0.5, 0.5, "no curriculum window ended", ha="center", transform=ax.transAxes)
-        ax.set_xlabel("training episodes")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
+        _style_axes(ax, label)
     ax_success.set_ylim(-0.02, 1.02)
     final = summary[summary["quantity"] == "final_eval_success"]
     seeds = seed_count_text(summary["n_seeds"].dropna())
