@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from dm_env import specs
 
+from rfl.errors import RflError
+
 FEEDBACK_NONE = 0
 FEEDBACK_JOINT = 1
 FEEDBACK_POSE = 2
@@ -33,7 +35,7 @@ EFFORT_WRENCH = 2
 EFFORT_REPLACE = 3
 
 
-class NonFiniteActionError(ValueError):
+class NonFiniteActionError(RflError, ValueError):
     """The policy produced NaN or inf; the episode ends as a failure."""
 
 
@@ -74,8 +76,6 @@ class ResidualMode(ABC):
     """
 
     name: str = ""
-    equation: str = ""
-    """The paper's equation for this mode (for the docs)."""
 
     def __init__(self, scale: list[float] | np.ndarray) -> None:
         scale = np.asarray(scale, float)

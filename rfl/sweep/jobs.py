@@ -22,13 +22,15 @@ from hydra.core.utils import JobReturn, JobStatus, filter_overrides
 from hydra.errors import CompactHydraException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from rfl.errors import RflError
+
 DONE = "DONE"  # the completion marker written by rfl.learn.trainer.Trainer
 CHECKPOINT = "checkpoint.pt"  # rfl.learn.trainer.CHECKPOINT (not imported: torch)
 JOB_LOG = "job.log"  # a locally launched job's stdout and stderr
 SUMMARY = "sweep_summary.txt"  # the last sweep's outcome, in the sweep directory
 
 
-class SweepJobError(CompactHydraException, RuntimeError):
+class SweepJobError(CompactHydraException, RflError, RuntimeError):
     """A sweep job ended without finishing its run (non-zero exit, signal, exception).
 
     Compact: Hydra prints its message, not a traceback, under the summary that named the
