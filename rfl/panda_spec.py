@@ -4,8 +4,9 @@ A leaf module: it imports nothing from rfl, so both :mod:`rfl.sim` (which builds
 and :mod:`rfl.control` (whose black-box controller has its own model of it) read the same
 values from here without depending on each other.
 
-Limits: Franka's datasheet (joint torques 87/87/87/87/12/12/12 Nm, joint velocities 2.175
-(1-4) and 2.61 (5-7) rad/s, torque rate 1000 Nm/s). Arrays are (7,), base joint first.
+Limits: Franka's datasheet (joint torques 87/87/87/87/12/12/12 Nm, torque rate 1000 Nm/s,
+joint ranges); its joint velocity limits (2.175 rad/s for joints 1-4, 2.61 for 5-7) are not
+modelled. Arrays are (7,), base joint first.
 
 The kinematic chain (:data:`LINK_POS_M`, :data:`LINK_QUAT`, :data:`FLANGE_OFFSET_M`) is read
 from the MJCF the simulator loads, :data:`PANDA_MJCF_PATH`, when this module is imported
@@ -29,8 +30,6 @@ PANDA_MJCF_PATH = Path(__file__).resolve().parent / "sim" / "assets" / "panda.xm
 
 TORQUE_LIMITS_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 """Joint torque limits (7,), Nm."""
-VELOCITY_LIMITS_RAD_S = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
-"""Joint velocity limits (7,), rad/s."""
 TORQUE_RATE_LIMIT_NM_S = 1000.0
 """Joint torque rate limit, Nm/s (every joint)."""
 JOINT_LOWER_RAD = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])

@@ -34,7 +34,7 @@ from rfl.control import rotations
 from rfl.control.jit_cache import recompile_if_stale, source_crc
 from rfl.control.rotations import orientation_error, quat_to_mat, rotvec_to_mat
 from rfl.errors import RflError
-from rfl.panda_spec import DEFAULT_TCP_OFFSET_M, FLANGE_OFFSET_M, N_JOINTS, TCP_QUAT_IN_FLANGE
+from rfl.panda_spec import DEFAULT_TCP_OFFSET_M, FLANGE_OFFSET_M, TCP_QUAT_IN_FLANGE
 
 __all__ = [
     "DEFAULT_TCP_OFFSET_M",
@@ -46,7 +46,6 @@ __all__ = [
     "IK_WORK_SIZE",
     "JOINT_LOWER_RAD",
     "JOINT_UPPER_RAD",
-    "N_JOINTS",
     "TCP_ROT_IN_FLANGE",
     "IKNotConvergedError",
     "PandaKinematics",

@@ -7,10 +7,11 @@ from rfl.residual.units import JOINT_TORQUE_UNITS
 
 
 class JointEffort(ResidualMode):
-    """``residual=effort`` (RPL, Eq. 1): f(q, dq, tau) + a_tau, a_tau joint torques."""
+    """``residual=effort`` (RPL, Eq. 1): f(q, dq, tau) + a_tau, a_tau joint torques (7,) Nm."""
 
     name = "effort"
-    equation = "Eq. (1): a = f(o1) + a_rl"
+    effort_code = EFFORT_JOINT
+    """How the kernel applies the torques (an ``EFFORT_*`` code): added to f's output."""
 
     @property
     def dim(self) -> int:
@@ -22,5 +23,5 @@ class JointEffort(ResidualMode):
 
     def split(self, action, command: ResidualCommand) -> None:
         command.clear()
-        command.effort_mode = EFFORT_JOINT
+        command.effort_mode = self.effort_code
         command.d_tau[:] = self.scaled(action)

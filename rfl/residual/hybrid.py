@@ -14,7 +14,6 @@ class JointSpaceHybrid(ResidualMode):
     """
 
     name = "hybrid"
-    equation = "Eq. (5): a = f(o1 + o1_rl) + a_rl"
 
     @property
     def dim(self) -> int:

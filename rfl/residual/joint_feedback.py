@@ -10,7 +10,6 @@ class JointPositionFeedback(ResidualMode):
     """``residual=joint_feedback`` (RFL, Eq. 3): f(q + dq_res, dq, tau)."""
 
     name = "joint_feedback"
-    equation = "Eq. (3): a = f(o1 + o1_rl)"
 
     @property
     def dim(self) -> int:

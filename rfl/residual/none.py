@@ -9,7 +9,6 @@ class NoResidual(ResidualMode):
     """``residual=none``: the plain controller, f(q, dq, tau); the policy has no action."""
 
     name = "none"
-    equation = "a = f(o1)"
 
     @property
     def dim(self) -> int:

@@ -16,7 +16,6 @@ class EndEffectorPoseFeedback(ResidualMode):
     """
 
     name = "pose_feedback"
-    equation = "Eq. (4): a = f(IK(FK(q) + a_rl), v, t)"
 
     @property
     def dim(self) -> int:

@@ -10,7 +10,6 @@ class EndEffectorWrench(ResidualMode):
     """``residual=wrench`` (Eq. 2): f(q, dq, tau) + J(q)^T w, w a tcp wrench (world frame)."""
 
     name = "wrench"
-    equation = "Eq. (2): a = f(o1) + J^T w"
 
     @property
     def dim(self) -> int:

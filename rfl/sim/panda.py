@@ -16,10 +16,8 @@ from dm_control.composer.observation import observable
 from rfl.panda_spec import (
     JOINT_LOWER_RAD,
     JOINT_UPPER_RAD,
-    N_JOINTS,
     TORQUE_LIMITS_NM,
     TORQUE_RATE_LIMIT_NM_S,
-    VELOCITY_LIMITS_RAD_S,
 )
 from rfl.panda_spec import PANDA_MJCF_PATH as ASSET_PATH
 
@@ -27,10 +25,8 @@ __all__ = [
     "ASSET_PATH",
     "JOINT_LOWER_RAD",
     "JOINT_UPPER_RAD",
-    "N_JOINTS",
     "TORQUE_LIMITS_NM",
     "TORQUE_RATE_LIMIT_NM_S",
-    "VELOCITY_LIMITS_RAD_S",
     "Panda",
     "PandaObservables",
 ]

@@ -117,10 +117,6 @@ class Peg(composer.Entity):
         return self._tcp
 
     @property
-    def ft_site(self):
-        return self._ft_site
-
-    @property
     def camera(self):
         """The 84x84 hand camera (paper §V-B)."""
         return self._camera
