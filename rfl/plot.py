@@ -30,6 +30,7 @@ from matplotlib.figure import Figure
 
 from rfl.analysis import figures, summaries
 from rfl.analysis.collection import collect
+from rfl.analysis.findings import clopper_pearson
 from rfl.analysis.loading import load_results
 from rfl.analysis.schema import ResultsError
 from rfl.analysis.table1 import table1_data
@@ -94,7 +95,7 @@ def _fig7_summary(
 ) -> pd.DataFrame:
     """Fig. 7: the tilt std of the curriculum and the training success rate over its windows
     (0.5 std bands over seeds and training envs), plus the final evaluation success (the
-    hardware protocol's 25 trials)."""
+    hardware protocol's 25 trials per seed, pooled, with their Clopper-Pearson 95 % interval)."""
     if curriculum is None:
         raise ResultsError(
             f"fig7 needs the curriculum table: '{args.results}' has no "
@@ -109,12 +110,23 @@ def _fig7_summary(
         history["quantity"] = history["quantity"].replace({"success_rate": "train_success"})
         parts.append(history[[*columns, "lower", "upper"]])
     evals = metrics[metrics["split"] == "eval"]
-    last = evals[evals["episode"] == evals.groupby("run_id")["episode"].transform("max")]
+    last = evals[summaries.final_evaluations(evals)]
+    if last.empty:  # no finished run: each run's last evaluation point
+        last = evals[evals["episode"] == evals.groupby("run_id")["episode"].transform("max")]
+    last = last.assign(successes=(last["success_rate"] * last["episodes"]).round())
     final = last.groupby(["uncertainty", "variant"], as_index=False).agg(
-        center=("success_rate", "mean"), n_seeds=("seed", "nunique")
+        successes=("successes", "sum"), trials=("episodes", "sum"), n_seeds=("seed", "nunique")
     )
+    final["center"] = final["successes"] / final["trials"]
+    bounds = [
+        clopper_pearson(int(k), int(n))
+        for k, n in zip(final["successes"], final["trials"], strict=True)
+    ]
+    final["lower"] = [b[0] for b in bounds]  # every seed's trials pooled: Clopper-Pearson 95 %
+    final["upper"] = [b[1] for b in bounds]
     parts.append(final.assign(quantity="final_eval_success", episode=last["episode"].max()))
-    return pd.concat(parts, ignore_index=True).reindex(columns=[*columns, "lower", "upper"])
+    out = pd.concat(parts, ignore_index=True)
+    return out.reindex(columns=[*columns, "lower", "upper", "successes", "trials"])
 
 
 def _fig7_draw(_: argparse.Namespace, summary: pd.DataFrame) -> Figure:

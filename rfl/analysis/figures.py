@@ -25,6 +25,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from rfl.analysis import summaries
+from rfl.analysis.findings import PAPER_PROTOCOL_SUCCESS
 from rfl.analysis.schema import uncertainty_order
 from rfl.analysis.table1 import table1_data
 
@@ -390,21 +391,29 @@ def protocol_figure(summary: pd.DataFrame) -> Figure:
     title = f"hardware protocol in simulation, bands 0.5 std ({seeds})"
     if not final.empty:
         row = final.iloc[0]
-        ax_success.plot(
+        err = [[row["center"] - row["lower"]], [row["upper"] - row["center"]]]
+        ax_success.errorbar(
             [row["episode"]],
             [row["center"]],
+            yerr=err if np.isfinite(err).all() else None,
             ls="none",
             marker=FINAL_MARKER,
             ms=12,
             mec="black",
             mew=0.5,
             color="C1",
+            ecolor="C1",
+            capsize=4,
             label="final evaluation (final policy)",
         )
+        ax_success.axhline(
+            PAPER_PROTOCOL_SUCCESS, color="0.4", ls=":", lw=1, label="the paper, on the robot"
+        )
         ax_success.legend(fontsize="small", loc="best")
+        trials = f"{int(row['successes'])}/{int(row['trials'])}, " if "trials" in row else ""
         title += (
-            f"\nfinal evaluation success {row['center']:.2f} "
-            f"({seed_count_text([row['n_seeds']])}; the paper, on the robot: 0.92)"
+            f"\nfinal evaluation success {row['center']:.2f}, 95 % binomial interval "
+            f"({trials}{seed_count_text([row['n_seeds']])}; the paper, on the robot: 0.92)"
         )
     fig.suptitle(title, fontsize="medium")
     return fig

@@ -19,11 +19,13 @@ from matplotlib.container import ErrorbarContainer
 from rfl import plot
 from rfl.analysis import figures, loading, summaries, table1
 from rfl.analysis.collection import collect
+from rfl.analysis.findings import clopper_pearson
 from rfl.analysis.schema import ResultsError
 from rfl.plot import main as plot_main
 from tests.analysis.test_results import (
     EVAL_EPISODES,
     FINAL_BONUS,
+    FINAL_EVAL_EPISODES,
     SEEDS,
     UNCERTAINTIES,
     VARIANTS,
@@ -266,6 +268,13 @@ def test_fig7_holds_tilt_history_training_success_and_the_final_evaluation(sweep
     assert {"ori_std", "train_success", "final_eval_success"} <= set(table["quantity"])
     final = table[table["quantity"] == "final_eval_success"]
     assert final["center"].between(0, 1).all() and (final["n_seeds"] >= 1).all()
+    # Every seed's final trials pooled, with their Clopper-Pearson interval.
+    row = final.iloc[0]
+    assert row["trials"] == row["n_seeds"] * FINAL_EVAL_EPISODES
+    assert row["center"] == pytest.approx(row["successes"] / row["trials"])
+    lower, upper = clopper_pearson(int(row["successes"]), int(row["trials"]))
+    assert (row["lower"], row["upper"]) == (pytest.approx(lower), pytest.approx(upper))
+    assert row["lower"] < row["center"] < row["upper"]
     tilt = table[table["quantity"] == "ori_std"]
     assert (tilt["lower"] <= tilt["center"]).all() and (tilt["center"] <= tilt["upper"]).all()
 

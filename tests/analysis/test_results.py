@@ -37,6 +37,10 @@ def curve(variant: str, seed: int, episodes: Sequence[int]) -> np.ndarray:
     return np.clip(ZERO_SHOT_SUCCESS + rise + noise, 0.0, 1.0)
 
 
+FINAL_EVAL_EPISODES = 25
+"""Episodes of a finished run's final evaluation (the other points have 20)."""
+
+
 def write_run(
     run_dir: Path,
     *,
@@ -59,7 +63,8 @@ def write_run(
     points = [("train", ep, sr) for ep, sr in values] + [("eval", ep, sr) for ep, sr in values]
     if done:
         points.append(("eval", episodes[-1], min(1.0, points[-1][2] + FINAL_BONUS)))
-    for split, ep, sr in points:
+    n_final = len(points) - 1 if done else -1
+    for i, (split, ep, sr) in enumerate(points):
         rows.append(
             {
                 "run_id": run_id,
@@ -75,6 +80,7 @@ def write_run(
                 "pos_std": 0.016 if uncertainty == "position" else 0.015,
                 "ori_std": 0.0 if uncertainty == "position" else 0.1,
                 "wall_s": 1.5 * ep,
+                "episodes": FINAL_EVAL_EPISODES if i == n_final else 20,
             }
         )
     pd.DataFrame(rows).to_csv(run_dir / "metrics.csv", index=False)
