@@ -211,23 +211,12 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     from pathlib import Path
 
     from rfl.benchmarks.projection import projections
-    from rfl.benchmarks.replay import replay_s_per_step
+    from rfl.benchmarks.replay import SHORT_RUN_OVERRIDES, replay_s_per_step
     from rfl.config import compose_config
     from rfl.learn.rollout import EpisodeJob, EpisodePool
     from rfl.learn.trainer import Trainer
 
-    overrides = [
-        "residual=hybrid",
-        "uncertainty=both",
-        "scale=smoke",
-        "scale.workers=0",
-        "scale.train_episodes=16",
-        "scale.eval_interval=8",
-        "scale.eval_episodes=4",
-        "scale.zero_shot_episodes=4",
-        "scale.n_train_envs=4",
-    ]
-    tcfg = compose_config(overrides)
+    tcfg = compose_config(["residual=hybrid", "uncertainty=both", *SHORT_RUN_OVERRIDES])
     serial = {"s": 0.0}  # the learner's PPO updates and checkpoints
 
     def timed(method):

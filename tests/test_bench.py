@@ -76,11 +76,12 @@ def test_breakdown_rows_are_exclusive_and_add_up_to_the_total():
 
 
 def test_vision_renders_one_frame_per_policy_step_and_restores_the_renderer():
-    from rfl.benchmarks.vision import TRAIN_OVERRIDES, VISION_OVERRIDES, _frames_per_policy_step
+    from rfl.benchmarks.replay import SHORT_RUN_OVERRIDES
+    from rfl.benchmarks.vision import VISION_OVERRIDES, _frames_per_policy_step
     from rfl.config import compose_config
     from rfl.sim.render import CameraRenderer
 
     render = CameraRenderer.render
-    cfg = compose_config([*VISION_OVERRIDES, *TRAIN_OVERRIDES])
+    cfg = compose_config([*VISION_OVERRIDES, *SHORT_RUN_OVERRIDES])
     assert _frames_per_policy_step(cfg) == 1.0
     assert CameraRenderer.render is render

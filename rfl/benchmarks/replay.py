@@ -1,5 +1,5 @@
 """The reference of every ``*_episode_ratio``: the ``mujoco.rollout`` replay of an episode's
-physics, in C with no Python per step."""
+physics, in C with no Python per step; and the short training run those ratios time."""
 
 from __future__ import annotations
 
@@ -9,6 +9,18 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 from omegaconf import DictConfig
+
+SHORT_RUN_OVERRIDES = (
+    "scale=smoke",
+    "scale.workers=0",
+    "scale.train_episodes=16",
+    "scale.eval_interval=8",
+    "scale.eval_episodes=4",
+    "scale.zero_shot_episodes=4",
+    "scale.n_train_envs=4",
+)
+"""The short training run of every ``*_train_episode_ratio``: one process, 16 training and
+16 evaluation episodes (4 zero-shot, 4 at episode 8, 4 at 16, 4 final)."""
 
 
 def replay_s_per_step(cfg: DictConfig, episodes: int = 4) -> float:

@@ -30,18 +30,10 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
+from rfl.benchmarks.replay import SHORT_RUN_OVERRIDES
+
 VISION_OVERRIDES = ("experiment=fig3_vision", "variant=effort_b0")
 """Fig. 3's vision config (the variant's action size does not change the vision path)."""
-TRAIN_OVERRIDES = (
-    "scale=smoke",
-    "scale.workers=0",
-    "scale.train_episodes=16",
-    "scale.eval_interval=8",
-    "scale.eval_episodes=4",
-    "scale.zero_shot_episodes=4",
-    "scale.n_train_envs=4",
-)
-"""The short training run of ``vision_train_episode_ratio`` (as ``--only learn``'s)."""
 REPEATS = 20
 
 
@@ -143,7 +135,7 @@ def vision(cfg: DictConfig) -> dict[str, float]:
     """The figures of the module docstring (``cfg`` is ignored: Fig. 3's config is used)."""
     from rfl.config import compose_config
 
-    vcfg = compose_config([*VISION_OVERRIDES, *TRAIN_OVERRIDES])
+    vcfg = compose_config([*VISION_OVERRIDES, *SHORT_RUN_OVERRIDES])
     figures = _frame_and_cnn(vcfg)
     figures["vision_frames_per_policy_step"] = _frames_per_policy_step(vcfg)
     figures.update(_training_run(vcfg))
