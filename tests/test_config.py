@@ -70,7 +70,7 @@ def test_build_env_validates_a_config_mutated_after_composition(make_cfg):
 def test_the_config_reference_in_docs_is_up_to_date():
     from pathlib import Path
 
-    from rfl.config import reference_markdown
+    from rfl.config.docs import reference_markdown
 
     committed = (Path(__file__).resolve().parents[1] / "docs" / "config.md").read_text()
     assert committed == reference_markdown(), "regenerate: python -m rfl.config > docs/config.md"
@@ -238,37 +238,63 @@ def test_a_few_options_build_their_environment(overrides):
     )
 
 
-def _field_defaults(cls) -> dict[str, object]:
-    import dataclasses
+@pytest.mark.parametrize("group", ["algo", "fsm"])
+def test_a_default_option_holds_its_schemas_defaults(make_cfg, group):
+    """The default option's YAML repeats its schema's defaults, which a config composed
+    without the group gets (``rfl.evaluate``'s ``algo``); keep them equal."""
+    from omegaconf import OmegaConf
 
-    out = {}
-    for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
-            out[f.name] = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            out[f.name] = f.default_factory()
-    return out
+    from rfl.config import GROUP_SCHEMAS
+
+    schema = OmegaConf.to_container(OmegaConf.structured(GROUP_SCHEMAS[group]))
+    assert OmegaConf.to_container(make_cfg()[group]) == schema
+    evaluate = compose_config([], config_name="evaluate")
+    assert OmegaConf.to_container(evaluate[group]) == schema
+
+
+def test_the_runtime_parameter_objects_are_the_config_schemas(make_cfg):
+    """The controller and PPO take the schema objects, built from the composed values."""
+    from omegaconf import OmegaConf
+
+    from rfl.config import PPOConfig, to_schema
+    from rfl.control.impedance import ControllerConfig
+    from rfl.learn import ppo
+    from rfl.sim.insertion import make_controller
+
+    cfg = make_cfg()
+    controller = make_controller(cfg)
+    assert type(controller.params) is ControllerConfig
+    assert OmegaConf.to_container(OmegaConf.structured(controller.params)) == (
+        OmegaConf.to_container(cfg.controller)
+    )
+    assert controller.adaptive_params is controller.params.adaptation  # controller=adaptive
+    assert controller.tcp_offset_m == cfg.world.peg_length_m
+    assert ppo.PPOConfig is PPOConfig
+    algo = to_schema(PPOConfig, cfg.algo)
+    assert OmegaConf.to_container(OmegaConf.structured(algo)) == OmegaConf.to_container(cfg.algo)
 
 
 @pytest.mark.parametrize(
-    ("schema", "target"),
+    ("key", "value"),
     [
-        ("rfl.config:AlgoConfig", "rfl.learn.ppo:PPOConfig"),
-        ("rfl.config:ControllerConfig", "rfl.control.impedance:ImpedanceParams"),
+        ("controller.stiffness", [1500.0] * 5 + [2000.0]),
+        ("controller.adaptation.kappa", [1.0] * 5 + [-1.0]),
+        ("fsm.contact_force_n", 0.0),
+        ("algo.gamma", 1.5),
     ],
 )
-def test_the_schemas_defaults_agree_with_the_classes_they_configure(schema, target):
-    """The config schemas repeat some defaults of the classes they build; keep them equal."""
-    import importlib
+def test_a_plain_config_is_checked_like_a_composed_one(make_cfg, key, value):
+    """Episode workers validate a plain copy of the config (read back from YAML): the checks
+    of the schemas that are runtime objects run on it too."""
+    from omegaconf import OmegaConf
 
-    def load(spec: str):
-        module, name = spec.split(":")
-        return getattr(importlib.import_module(module), name)
+    from rfl.config import validate
 
-    ours, theirs = _field_defaults(load(schema)), _field_defaults(load(target))
-    shared = sorted(set(ours) & set(theirs) - {"name"})
-    assert len(shared) >= 5, shared
-    assert {k: ours[k] for k in shared} == {k: theirs[k] for k in shared}
+    plain = OmegaConf.create(OmegaConf.to_container(make_cfg(), resolve=True))
+    OmegaConf.update(plain, key, value)
+    with pytest.raises(ConfigError) as info:
+        validate(plain)
+    assert info.value.key == key
 
 
 def test_the_model_schemas_initial_log_std_is_the_models_default():

@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from rfl.checks import check_stiffness, check_vector
+
 AdaptiveState = namedtuple(
     "AdaptiveState",
     [
@@ -52,6 +54,9 @@ def _six(translation: float, rotation: float) -> list[float]:
 class AdaptiveParams:
     """Adaptation gains, each shape (6,): three translational then three rotational axes.
 
+    The schema of ``controller.adaptation`` (:class:`rfl.control.impedance.ControllerConfig`);
+    ``__post_init__`` checks its ranges.
+
     Attributes:
         alpha: feed-forward adaptation gain, N/(m/s) (Nm/(rad/s)) per step.
         beta: stiffness adaptation gain, N/m per (m^2/s) (Nm/rad per rad^2/s) per step.
@@ -76,9 +81,8 @@ class AdaptiveParams:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            value = np.asarray(getattr(self, name), float)
-            if value.shape != (6,) or np.any(value < 0) or not np.all(np.isfinite(value)):
-                raise ValueError(f"AdaptiveParams.{name} must be 6 finite values >= 0")
+            check_vector(f"controller.adaptation.{name}", getattr(self, name), 6)
+        check_stiffness("controller.adaptation.k_max", self.k_max)
 
 
 def make_state(params: AdaptiveParams | None) -> AdaptiveState:

@@ -44,8 +44,10 @@ from enum import IntEnum
 
 import numpy as np
 
+from rfl.checks import check_nonnegative, check_positive, check_stiffness, check_vector
 from rfl.control.kinematics import PandaKinematics
 from rfl.control.setpoint import SetPoint
+from rfl.errors import ConfigError
 
 GRAVITY_M_S2 = 9.81
 
@@ -79,7 +81,12 @@ ACTIVE_STATES = tuple(s for s in State if s not in (State.RECOVERY, State.DONE))
 
 @dataclass
 class FsmConfig:
-    """Parameters of the state machine. Lengths in m, forces in N, times in s, angles rad."""
+    """Parameters of the state machine. Lengths in m, forces in N, times in s, angles rad.
+
+    The schema of the ``fsm`` group (``conf/fsm/``) and what :class:`InsertionStateMachine`
+    takes; ``__post_init__`` checks its ranges (stiffnesses within
+    :data:`rfl.checks.MAX_STIFFNESS`), raising :class:`~rfl.errors.ConfigError`.
+    """
 
     preinsert_height_m: float = 0.02
     preinsert_tilt_rad: float = 0.3
@@ -117,6 +124,50 @@ class FsmConfig:
         }
     )
     strict: bool = False
+
+    def __post_init__(self) -> None:
+        for key in (
+            "approach_speed_m_s",
+            "contact_speed_m_s",
+            "contact_force_n",
+            "contact_travel_m",
+            "search_speed_m_s",
+            "spiral_pitch_m",
+            "pose_tol_m",
+            "pose_tol_rad",
+            "align_tol_rad",
+            "insert_goal_tol_m",
+            "hole_detect_depth_m",
+        ):
+            check_positive(f"fsm.{key}", getattr(self, key))
+        for key in (
+            "spiral_radius_m",
+            "search_force_n",
+            "align_force_n",
+            "insert_force_n",
+            "wiggle_torque_nm",
+            "wiggle_hz",
+            "settle_s",
+            "align_duration_s",
+            "preinsert_height_m",
+        ):
+            check_nonnegative(f"fsm.{key}", getattr(self, key))
+        labels = {s.label for s in ACTIVE_STATES}
+        for name, value in self.timeouts_s.items():
+            if name not in labels:
+                raise ConfigError(
+                    f"fsm.timeouts_s.{name}", f"unknown state; states: {sorted(labels)}"
+                )
+            if not math.isfinite(value) or value <= 0:
+                raise ConfigError(f"fsm.timeouts_s.{name}", f"must be > 0 s, got {value}")
+        missing = labels - set(self.timeouts_s)
+        if missing:
+            raise ConfigError("fsm.timeouts_s", f"missing a timeout for {sorted(missing)}")
+        check_vector("fsm.stiffness_free", self.stiffness_free, 6)
+        check_stiffness("fsm.stiffness_free", self.stiffness_free)
+        check_stiffness("fsm.stiffness_search_xy", [self.stiffness_search_xy])
+        check_stiffness("fsm.stiffness_insert_xy", [self.stiffness_insert_xy])
+        check_stiffness("fsm.stiffness_insert_rot", [self.stiffness_insert_rot], first_axis=3)
 
 
 def _rot_y(angle: float) -> np.ndarray:

@@ -30,9 +30,12 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from rfl.checks import check_positive, check_stiffness, check_vector
 from rfl.control import adaptive
+from rfl.control.adaptive import AdaptiveParams
 from rfl.control.kinematics import fk_jacobian_tcp, orientation_error
 from rfl.control.setpoint import SetPoint
+from rfl.errors import ConfigError
 from rfl.panda_spec import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
 
 # Indices into ImpedanceState.params.
@@ -73,21 +76,32 @@ ImpedanceState = namedtuple(
 )
 
 
+CONTROLLERS = ("impedance", "adaptive")
+"""The options of the ``controller`` group (``conf/controller/``)."""
+
+
 @dataclass
-class ImpedanceParams:
-    """Gains of the Cartesian impedance controller.
+class ControllerConfig:
+    """The ``controller`` group: the gains of the Cartesian impedance law, and its adaptive
+    terms. The schema of ``conf/controller/`` and what :class:`CartesianImpedanceController`
+    takes; its ranges are checked here (``__post_init__``), once.
+
+    Stiffness and damping vectors are (x, y, z, rx, ry, rz): N/m, Nm/rad, N s/m, Nm s/rad.
 
     Attributes:
-        stiffness: default stiffness, shape (6,): N/m (x, y, z), Nm/rad (rotations).
-        damping_ratio: zeta of the default damping ``2 zeta sqrt(K m)``.
-        apparent_mass: the m in that rule, shape (6,): kg and kg m^2.
-        min_damping: damping floor, shape (6,): N s/m, Nm s/rad.
-        filter_time_constant_s: first-order filter of the set-point, s.
-        null_stiffness: posture stiffness in the null space, Nm/rad.
-        pinv_damping: lambda of the damped pseudo-inverse.
-        tcp_offset_m: flange to tcp along the flange's z (the peg's length), m.
+        name: impedance or adaptive.
+        stiffness: Cartesian stiffness (x, y, z in N/m; rx, ry, rz in Nm/rad).
+        damping_ratio: damping as a fraction of critical, per axis.
+        apparent_mass: per axis mass (kg) and inertia (kg m^2) the damping is computed for.
+        min_damping: lower bound of the damping (N s/m, Nm s/rad).
+        filter_time_constant_s: first-order filter of the set-point, in s.
+        null_stiffness: joint-space posture stiffness in the null space, in Nm/rad.
+        pinv_damping: damping of the Jacobian pseudo-inverse (dimensionless).
+        adaptive: adapt feed-forward wrench and stiffness (Johannsmeier et al.).
+        adaptation: the adaptation law's rates and bounds (rfl/control/adaptive.py).
     """
 
+    name: str = "impedance"
     stiffness: list[float] = field(default_factory=lambda: [1500.0] * 3 + [60.0] * 3)
     damping_ratio: float = 1.0
     apparent_mass: list[float] = field(default_factory=lambda: [2.0] * 3 + [0.05] * 3)
@@ -95,7 +109,19 @@ class ImpedanceParams:
     filter_time_constant_s: float = 0.02
     null_stiffness: float = 10.0
     pinv_damping: float = 1e-4
-    tcp_offset_m: float = 0.070
+    adaptive: bool = False
+    adaptation: AdaptiveParams = field(default_factory=AdaptiveParams)
+
+    def __post_init__(self) -> None:
+        if self.name not in CONTROLLERS:
+            raise ConfigError("controller.name", f"unknown controller '{self.name}'")
+        for key in ("stiffness", "apparent_mass", "min_damping"):
+            check_vector(f"controller.{key}", getattr(self, key), 6)
+        for key in ("damping_ratio", "null_stiffness", "pinv_damping"):
+            check_positive(f"controller.{key}", getattr(self, key))
+        if not self.filter_time_constant_s >= 0:  # also refuses NaN
+            raise ConfigError("controller.filter_time_constant_s", "must be >= 0")
+        check_stiffness("controller.stiffness", self.stiffness)
 
 
 def _quat_from_rot(rot: np.ndarray) -> np.ndarray:
@@ -201,39 +227,26 @@ class CartesianImpedanceController:
     """The black-box controller: ``reset(q0)``, ``set_target(sp)`` at 40 Hz, ``compute``.
 
     Args:
-        params: the gains; see :class:`ImpedanceParams`.
+        params: the gains and, with ``params.adaptive``, the adaptive law of
+            :mod:`rfl.control.adaptive` (``params.adaptation``); see :class:`ControllerConfig`.
         dt_s: the control period of ``compute``, s (the physics timestep, 1 ms).
-        adaptive_params: enable the adaptive law of :mod:`rfl.control.adaptive` with
-            these parameters; ``None`` for fixed impedance.
+        tcp_offset_m: flange to tcp along the flange's z (the peg's length), m.
     """
 
     def __init__(
         self,
-        params: ImpedanceParams | None = None,
+        params: ControllerConfig | None = None,
         dt_s: float = 0.001,
-        adaptive_params: adaptive.AdaptiveParams | None = None,
+        tcp_offset_m: float = 0.070,
     ) -> None:
-        self.params = params or ImpedanceParams()
+        self.params = params or ControllerConfig()
         p = self.params
-        for name in ("stiffness", "apparent_mass", "min_damping"):
-            value = np.asarray(getattr(p, name), float)
-            if value.shape != (6,) or np.any(value < 0) or not np.all(np.isfinite(value)):
-                raise ValueError(f"ImpedanceParams.{name} must be 6 finite values >= 0")
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s}")
-        if not p.filter_time_constant_s >= 0:  # also refuses NaN
-            raise ValueError(
-                f"ImpedanceParams.filter_time_constant_s must be >= 0, got "
-                f"{p.filter_time_constant_s}"
-            )
-        for name in ("damping_ratio", "null_stiffness", "pinv_damping"):
-            value = getattr(p, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(
-                    f"ImpedanceParams.{name} must be a finite number >= 0, got {value}"
-                )
+        self.tcp_offset_m = float(tcp_offset_m)
+        adaptive_params = p.adaptation if p.adaptive else None
         scalars = np.zeros(N_PARAMS)
-        scalars[P_TCP_OFFSET] = p.tcp_offset_m
+        scalars[P_TCP_OFFSET] = self.tcp_offset_m
         scalars[P_FILTER_ALPHA] = (
             1.0 - np.exp(-dt_s / p.filter_time_constant_s)
             if (p.filter_time_constant_s > 0)
@@ -281,7 +294,7 @@ class CartesianImpedanceController:
         """Hold the current pose of ``q0`` (7,) rad with the default stiffness."""
         from rfl.control.kinematics import PandaKinematics
 
-        pos, rot = PandaKinematics(self.params.tcp_offset_m).fk(np.asarray(q0, float))
+        pos, rot = PandaKinematics(self.tcp_offset_m).fk(np.asarray(q0, float))
         s = self.state
         stiffness = np.asarray(self.params.stiffness, float)
         sp = SetPoint(pos_m=pos, rot=rot, stiffness=stiffness)

@@ -1,6 +1,8 @@
 """PPO for the residual policy (paper §V): the configuration, TorchRL's GAE, one update.
 
-- :class:`PPOConfig`: hyperparameters with documented defaults (the paper gives none).
+- :class:`~rfl.config.schemas.PPOConfig`: the ``algo`` group, the hyperparameters with
+  documented defaults (the paper gives none); the critic warm-up is the trainer's
+  (``scale.critic_warmup_episodes``).
 - :func:`advantage_module` / :func:`compute_gae`: TorchRL's :class:`~torchrl.objectives.value.GAE`
   on the *unshifted* path (DESIGN.md §7): ``value_network=None``, so the estimator reads the
   values the rollout stored, ``V(o_t)`` under ``state_value`` and ``V(o_{t+1})`` under
@@ -28,14 +30,13 @@ module adds ``advantage`` and ``value_target`` (T, B, 1). Padding steps are ``do
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import Tensor, nn
 from torchrl.objectives.value import GAE
 
-from rfl.errors import ConfigError
+from rfl.config.schemas import PPOConfig
 from rfl.learn.actor_critic import ActorCritic
 from rfl.learn.loss import FROZEN_OBJECTIVE_KEY, MASK_KEY, WarmupClipPPOLoss, make_loss
 from rfl.learn.modules import VALUE_KEY
@@ -143,113 +144,12 @@ def compute_gae(
 
 
 # ----------------------------------------------------------------------------------------
-# Configuration
+# Optimiser
 # ----------------------------------------------------------------------------------------
 
 
 ADVANTAGE_EPS = 1e-5
 """Added to the advantages' std before dividing (Kostrikov's PPO)."""
-
-LR_SCHEDULES = ("constant", "linear")
-"""The values of ``algo.lr_schedule`` (:meth:`PPOConfig.learning_rate`)."""
-
-
-@dataclass(frozen=True)
-class PPOConfig:
-    """PPO hyperparameters. The paper gives none but names the implementation it used,
-    Kostrikov's pytorch-a2c-ppo-acktr: the defaults are that implementation's MuJoCo command
-    (``--lr 3e-4 --entropy-coef 0 --value-loss-coef 0.5 --ppo-epoch 10 --num-mini-batch 32
-    --gamma 0.99 --gae-lambda 0.95 --use-linear-lr-decay``) and its defaults (clip 0.2, Adam
-    eps 1e-5, max grad norm 0.5, clipped value loss). ``conf/algo/ppo.yaml`` gives each
-    value's source; ``docs/deviations.md`` where rfl differs.
-
-    Attributes:
-        gamma: discount, 0.99.
-        gae_lambda: GAE lambda, 0.95.
-        clip_epsilon: surrogate (and value) clip range, 0.2.
-        entropy_coef: entropy bonus, 0.0.
-        value_coef: weight of the value loss in the shared-trunk loss, 0.5.
-        lr: Adam learning rate, 3e-4 (at the start of training).
-        lr_schedule: ``linear`` (the default, ``--use-linear-lr-decay``): the learning rate
-            falls linearly from ``lr`` at the first training episode to 0 at the last (by the
-            training episodes before each update, so a resumed run follows the same
-            schedule); or ``constant``.
-        adam_eps: Adam epsilon, 1e-5.
-        max_grad_norm: global gradient-norm clip, 0.5.
-        epochs: passes over the batch per update, 10.
-        num_minibatches: minibatches per epoch, 32, each a set of whole sequences (columns of
-            the (T, B) batch) so that the LSTM replays them from their stored initial
-            states; with fewer sequences than this (16 episodes per update), one sequence
-            per minibatch, as Kostrikov's recurrent generator, which never splits a sequence.
-        normalize_advantages: standardise advantages over the batch's valid steps (once per
-            update, over the whole batch: per-minibatch statistics over a few sequences of
-            sparse rewards would be noisy).
-        target_kl: stop the update after an epoch whose mean approximate KL exceeds this;
-            None: never (the clip alone bounds the step).
-        normalize_observations, normalize_returns: Kostrikov's ``VecNormalize``
-            (:mod:`rfl.learn.normalization`), applied by the model and the trainer.
-        clip_value_loss: the value loss is ``max((V - R)^2, (V_clip - R)^2)`` with ``V_clip``
-            the rollout's value moved by at most ``clip_epsilon`` towards ``V`` (Kostrikov's
-            ``use_clipped_value_loss``, on by default there); False: ``(V - R)^2``.
-        critic_warmup_episodes: the first 50 finished episodes only the critic learns
-            (paper §V): see :meth:`actor_frozen`.
-    """
-
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_epsilon: float = 0.2
-    entropy_coef: float = 0.0
-    value_coef: float = 0.5
-    lr: float = 3e-4
-    lr_schedule: str = "linear"
-    adam_eps: float = 1e-5
-    max_grad_norm: float = 0.5
-    epochs: int = 10
-    num_minibatches: int = 32
-    normalize_advantages: bool = True
-    target_kl: float | None = None
-    normalize_observations: bool = True
-    normalize_returns: bool = True
-    clip_value_loss: bool = True
-    critic_warmup_episodes: int = 50
-
-    def __post_init__(self) -> None:
-        def bad(name: str, why: str) -> ConfigError:
-            return ConfigError(f"algo.{name}", f"{why}, got {getattr(self, name)!r}")
-
-        if not 0.0 < self.gamma <= 1.0:
-            raise bad("gamma", "must be in (0, 1]")
-        if not 0.0 <= self.gae_lambda <= 1.0:
-            raise bad("gae_lambda", "must be in [0, 1]")
-        if not 0.0 < self.clip_epsilon < 1.0:
-            raise bad("clip_epsilon", "must be in (0, 1)")
-        for name in ("entropy_coef", "value_coef"):
-            if not getattr(self, name) >= 0.0:
-                raise bad(name, "must be >= 0")
-        for name in ("lr", "adam_eps", "max_grad_norm"):
-            if not getattr(self, name) > 0.0:
-                raise bad(name, "must be > 0")
-        for name in ("epochs", "num_minibatches"):
-            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
-                raise bad(name, "must be an integer >= 1")
-        if self.lr_schedule not in LR_SCHEDULES:
-            raise bad("lr_schedule", f"must be one of {', '.join(LR_SCHEDULES)}")
-        if self.target_kl is not None and not self.target_kl > 0.0:
-            raise bad("target_kl", "must be > 0 or None")
-        if not isinstance(self.critic_warmup_episodes, int) or self.critic_warmup_episodes < 0:
-            raise bad("critic_warmup_episodes", "must be an integer >= 0")
-
-    def learning_rate(self, progress: float) -> float:
-        """The learning rate of an update made at ``progress`` in [0, 1] (the fraction of
-        the run's training episodes finished before it)."""
-        if self.lr_schedule == "linear":
-            return self.lr * (1.0 - min(max(progress, 0.0), 1.0))
-        return self.lr
-
-    def actor_frozen(self, episodes_finished: int) -> bool:
-        """Whether an update after ``episodes_finished`` training episodes leaves the actor
-        unchanged (critic warm-up)."""
-        return episodes_finished < self.critic_warmup_episodes
 
 
 def set_learning_rate(optimizer: torch.optim.Optimizer, lr: float) -> None:
@@ -346,7 +246,7 @@ def ppo_update(
         optimizer: over ``model.parameters()`` (see :func:`make_optimizer`).
         batch: the ``(T, B)`` TensorDict of the module docstring, with the advantages.
         cfg: hyperparameters.
-        actor_frozen: critic warm-up (:meth:`PPOConfig.actor_frozen`).
+        actor_frozen: critic warm-up (the trainer's ``scale.critic_warmup_episodes``).
         generator: RNG of the minibatch shuffle.
         loss: the loss over ``model`` (:func:`rfl.learn.loss.make_loss`); None: made here.
 

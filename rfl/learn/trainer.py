@@ -36,13 +36,14 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from rfl.analysis.schema import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
+from rfl.config import PPOConfig, to_schema
 from rfl.cores import episode_workers
 from rfl.curriculum import make_curriculum
 from rfl.learn.batch import episode_batch
 from rfl.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from rfl.learn.loss import make_loss
 from rfl.learn.normalization import ReturnNorm
-from rfl.learn.ppo import PPOConfig, make_optimizer, ppo_update, set_learning_rate
+from rfl.learn.ppo import make_optimizer, ppo_update, set_learning_rate
 from rfl.learn.provenance import atomic_write_text, config_hash
 from rfl.learn.rollout import (
     EVAL,
@@ -128,14 +129,6 @@ def variant_name(cfg: DictConfig) -> str:
     return name if cfg.curriculum.name == "adaptive" else f"{name}_{cfg.curriculum.name}"
 
 
-def ppo_config(cfg: DictConfig) -> PPOConfig:
-    values = OmegaConf.to_container(cfg.algo, resolve=True)
-    assert isinstance(values, dict)
-    values.pop("name", None)
-    values["critic_warmup_episodes"] = int(cfg.scale.critic_warmup_episodes)
-    return PPOConfig(**values)
-
-
 class Trainer:
     """One run: ``Trainer(cfg, run_dir).train()``.
 
@@ -151,7 +144,7 @@ class Trainer:
         self.run_dir = Path(run_dir)
         self.progress = progress
         self.scale = cfg.scale
-        self.ppo = ppo_config(cfg)
+        self.ppo = to_schema(PPOConfig, cfg.algo)
         self.hash = config_hash(cfg)
         self.run_id = f"{variant_name(cfg)}-{cfg.uncertainty.name}-{self.hash[:6]}-s{cfg.seed}"
         torch.set_num_threads(1)
@@ -411,7 +404,7 @@ class Trainer:
             return
         usable, self._pending = self._pending, []
         before = c.train_episodes - len(train)
-        frozen = self.ppo.actor_frozen(before)
+        frozen = before < int(self.scale.critic_warmup_episodes)  # critic warm-up
         lr = self.ppo.learning_rate(before / int(self.scale.train_episodes))
         set_learning_rate(self.optimizer, lr)
         batch = episode_batch(usable, self.ppo, pixels=self.cfg.observation.name == "vision")

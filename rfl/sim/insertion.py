@@ -18,11 +18,11 @@ from __future__ import annotations
 import numpy as np
 from dm_control import composer
 from dm_control.rl import control
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from rfl.control.adaptive import AdaptiveParams
+from rfl.config import to_schema
 from rfl.control.fsm import FsmConfig, InsertionStateMachine, State
-from rfl.control.impedance import CartesianImpedanceController, ImpedanceParams
+from rfl.control.impedance import CartesianImpedanceController, ControllerConfig
 from rfl.control.kinematics import TCP_ROT_IN_FLANGE, PandaKinematics
 from rfl.residual import NonFiniteActionError, ResidualCommand, make_residual
 from rfl.sim import loop
@@ -34,20 +34,10 @@ from rfl.sim.task import HOME_Q_RAD, PegInHoleTask
 
 def make_controller(cfg: DictConfig) -> CartesianImpedanceController:
     """The controller of ``cfg.controller`` for the peg of ``cfg.world``."""
-    c = cfg.controller
-    params = ImpedanceParams(
-        stiffness=list(c.stiffness),
-        damping_ratio=c.damping_ratio,
-        apparent_mass=list(c.apparent_mass),
-        min_damping=list(c.min_damping),
-        filter_time_constant_s=c.filter_time_constant_s,
-        null_stiffness=c.null_stiffness,
-        pinv_damping=c.pinv_damping,
-        tcp_offset_m=cfg.world.peg_length_m,
-    )
-    adaptive = AdaptiveParams(**OmegaConf.to_container(c.adaptation)) if c.adaptive else None
     return CartesianImpedanceController(
-        params, dt_s=cfg.world.physics_timestep_s, adaptive_params=adaptive
+        to_schema(ControllerConfig, cfg.controller),
+        dt_s=cfg.world.physics_timestep_s,
+        tcp_offset_m=cfg.world.peg_length_m,
     )
 
 
@@ -76,7 +66,7 @@ class InsertionTask(PegInHoleTask):
         self._max_physics_steps = round(world.time_limit_s / self._dt) + self._n_physics
         self.controller = make_controller(cfg)
         self.kinematics = PandaKinematics(world.peg_length_m)
-        fsm_cfg = FsmConfig(**OmegaConf.to_container(cfg.fsm))
+        fsm_cfg = to_schema(FsmConfig, cfg.fsm)
         self.fsm = InsertionStateMachine(
             fsm_cfg,
             nominal_hole_pos_m=self.nominal_hole_pos_m,
@@ -236,7 +226,7 @@ class InsertionTask(PegInHoleTask):
             c.d_pose,
             c.d_tau,
             c.d_wrench,
-            self.controller.params.tcp_offset_m,
+            self.controller.tcp_offset_m,
             self._robot_tau_prev,
             self._robot_limits,
             self._robot_max_delta,

@@ -9,7 +9,7 @@ import pytest
 
 from rfl.control import adaptive
 from rfl.control.adaptive import AdaptiveParams
-from rfl.control.impedance import CartesianImpedanceController, ImpedanceParams
+from rfl.control.impedance import CartesianImpedanceController, ControllerConfig
 from rfl.control.kinematics import PandaKinematics
 from rfl.control.setpoint import SetPoint
 from rfl.sim.task import HOME_Q_RAD
@@ -210,8 +210,8 @@ def test_adaptive_controller_resists_a_persistent_offset_more_than_the_fixed_one
     kin = PandaKinematics(0.070)
     q = HOME_Q_RAD.copy()
     pos, rot = kin.fk(q)
-    fixed = CartesianImpedanceController(ImpedanceParams())
-    adapt = CartesianImpedanceController(ImpedanceParams(), adaptive_params=AdaptiveParams())
+    fixed = CartesianImpedanceController(ControllerConfig())
+    adapt = CartesianImpedanceController(ControllerConfig(name="adaptive", adaptive=True))
     norms = {"fixed": [], "adaptive": []}
     for name, ctrl in (("fixed", fixed), ("adaptive", adapt)):
         ctrl.reset(q)
@@ -219,7 +219,7 @@ def test_adaptive_controller_resists_a_persistent_offset_more_than_the_fixed_one
             SetPoint(
                 pos_m=pos + np.array([0.002, 0.0, 0.0]),
                 rot=rot,
-                stiffness=np.array(ImpedanceParams().stiffness),
+                stiffness=np.array(ControllerConfig().stiffness),
             )
         )
         for _ in range(1500):

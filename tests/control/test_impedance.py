@@ -21,7 +21,7 @@ from rfl.control.impedance import (
     P_PINV_DAMPING,
     P_RATE_LIMIT_PER_STEP,
     CartesianImpedanceController,
-    ImpedanceParams,
+    ControllerConfig,
     limit_torque,
 )
 from rfl.control.kinematics import PandaKinematics
@@ -46,8 +46,8 @@ def rotvec_to_mat(v: np.ndarray) -> np.ndarray:
 
 
 def make_controller(**kwargs) -> tuple[CartesianImpedanceController, PandaKinematics]:
-    params = ImpedanceParams(**kwargs)
-    return CartesianImpedanceController(params, dt_s=DT_S), PandaKinematics(params.tcp_offset_m)
+    ctrl = CartesianImpedanceController(ControllerConfig(**kwargs), dt_s=DT_S)
+    return ctrl, PandaKinematics(ctrl.tcp_offset_m)
 
 
 def hold_setpoint(ctrl: CartesianImpedanceController, sp: SetPoint) -> None:
@@ -300,18 +300,18 @@ def test_zero_time_constant_passes_the_target_through():
 )
 def test_bad_vector_params_raise_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
-        CartesianImpedanceController(ImpedanceParams(**{field: value}))
+        CartesianImpedanceController(ControllerConfig(**{field: value}))
 
 
 def test_bad_time_constant_or_timestep_raise():
     with pytest.raises(ValueError, match="filter_time_constant_s"):
-        CartesianImpedanceController(ImpedanceParams(filter_time_constant_s=-0.01))
+        CartesianImpedanceController(ControllerConfig(filter_time_constant_s=-0.01))
     with pytest.raises(ValueError, match="dt_s"):
-        CartesianImpedanceController(ImpedanceParams(), dt_s=0.0)
+        CartesianImpedanceController(ControllerConfig(), dt_s=0.0)
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in sqrt")
 @pytest.mark.parametrize("field", ["damping_ratio", "null_stiffness", "pinv_damping"])
 def test_negative_scalar_params_raise_naming_the_field(field):
     with pytest.raises(ValueError, match=field):
-        CartesianImpedanceController(ImpedanceParams(**{field: -1.0}))
+        CartesianImpedanceController(ControllerConfig(**{field: -1.0}))

@@ -137,8 +137,6 @@ def test_config_defaults_and_validation() -> None:
         0.5,
     )
     assert cfg.clip_value_loss and cfg.normalize_observations and cfg.normalize_returns
-    assert cfg.critic_warmup_episodes == 50
-    assert cfg.actor_frozen(0) and cfg.actor_frozen(49) and not cfg.actor_frozen(50)
     with pytest.raises(ConfigError, match=r"algo\.gamma"):
         PPOConfig(gamma=1.5)
     with pytest.raises(ConfigError, match=r"algo\.num_minibatches"):
