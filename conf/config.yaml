@@ -1,4 +1,4 @@
-# rfl root config. Every group and key is typed by rfl/config.py (RflConfig).
+# rfl root config. Every group and key is typed by rfl/config/schemas.py (RflConfig).
 defaults:
   - rfl_schema
   - world: default
@@ -8,6 +8,7 @@ defaults:
   - curriculum: adaptive
   - residual: hybrid
   - observation: proprio
+  - model: default     # the networks' sizes (conf/model)
   - algo: ppo
   - scale: smoke
   - variant: null      # a named combination of the groups above (conf/variant)
@@ -17,15 +18,6 @@ defaults:
   - _self_
 
 seed: 0   # seeds everything, once, at the start of a run
-
-model:
-  hidden: 64          # encoder width (proprio)
-  lstm_hidden: 64     # the LSTM shared by actor and critic (paper Fig. 4)
-  latent: 64          # vision: latent of the robot state
-  vision_hidden: 256  # vision: the actor's and critic's fully connected layers
-  init_log_std: -1.6  # initial action std e^-1.6 = 0.2 of the [-1, 1] action range
-  privileged_critic: false  # true: the critic also reads the hidden hole pose (not in the paper)
-  noise_hold_steps: 1  # exploration noise held this many policy steps (1: i.i.d., the usual PPO)
 
 hydra:
   # rfl.run writes .hydra/ itself, once it holds the run directory's lock (rfl/learn/runlock.py).

@@ -8,6 +8,7 @@ defaults:
   - controller: adaptive   # the paper's black box; impedance: the fixed law
   - curriculum: adaptive
   - residual: none
+  - model: default   # the networks' sizes, where the checkpoint's run has no config.yaml
   - policy: zero
   - _self_
 

@@ -61,6 +61,7 @@ GROUP_HELP: dict[str, str] = {
     "controller": "the black box: adaptive (Johannsmeier et al.) or impedance (fixed law)",
     "curriculum": "adaptive domain randomisation (Table I) or fixed at the evaluation stds",
     "observation": "the policy's input: proprio (LSTM) or vision (84x84 camera, CNN)",
+    "model": "the networks' sizes (one option for both observations)",
     "experiment": "a paper figure's preset and its sweep (use with -m; table1 without)",
     "variant": "one curve of a figure: a named combination of the groups above",
     "algo": "PPO's settings",

@@ -154,6 +154,7 @@ def test_the_groups_have_the_options_the_docs_name():
         "curriculum",
         "experiment",
         "fsm",
+        "model",
         "observation",
         "policy",
         "residual",
@@ -238,7 +239,7 @@ def test_a_few_options_build_their_environment(overrides):
     )
 
 
-@pytest.mark.parametrize("group", ["algo", "fsm"])
+@pytest.mark.parametrize("group", ["algo", "model", "fsm"])
 def test_a_default_option_holds_its_schemas_defaults(make_cfg, group):
     """The default option's YAML repeats its schema's defaults, which a config composed
     without the group gets (``rfl.evaluate``'s ``algo``); keep them equal."""

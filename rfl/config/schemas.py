@@ -379,6 +379,7 @@ GROUP_SCHEMAS: dict[str, type] = {
     "residual": ResidualConfig,
     "policy": PolicyConfig,
     "observation": ObservationConfig,
+    "model": ModelConfig,
     "algo": PPOConfig,
     "scale": ScaleConfig,
     "variant": VariantConfig,
