@@ -14,6 +14,10 @@ scale:
   # The paper's length: about 12 h on the robot at about 3 episodes a minute (§VI), so
   # 12 x 60 x 3 = 2160 training episodes, at every scale but smoke (experiment.sweeps).
   train_episodes: ${experiment.sweeps.${scale.name}.train_episodes}
+  # One robot trained (the second one tilted the hole): one training environment, whose
+  # curriculum sees every training episode, as on the robot. The 25 trials still run on
+  # the evaluation environments in parallel (they are independent episodes).
+  n_train_envs: 1
   eval_interval: 100000000   # more than any budget: no evaluation point while it trains
   zero_shot_episodes: 25     # the controller alone at 0.08 rad, before training
   final_eval_episodes: 25    # the 25 trials at 0.08 rad after training

@@ -57,6 +57,7 @@ def test_the_presets_set_what_the_paper_describes():
     assert fig7.curriculum.window == 15 and fig7.uncertainty.increment.ori == 0.0025
     assert fig7.uncertainty.initial.pos == 0.005 and fig7.uncertainty.initial.ori == 0.015
     assert fig7.uncertainty.eval.ori == 0.08 and fig7.scale.final_eval_episodes == 25
+    assert fig7.scale.n_train_envs == 1  # one robot, one curriculum over every episode
     assert fig7.scale.eval_interval > fig7.scale.train_episodes  # train only
     # About 12 h on the robot at about 3 episodes a minute, whatever the scale but smoke.
     assert fig7.scale.train_episodes == 2160 and fig7.controller.name == "adaptive"
