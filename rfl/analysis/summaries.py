@@ -211,6 +211,12 @@ def summarize_curriculum(
     env's next update). Per (uncertainty, variant) the histories are sampled on the union of
     their update episodes, up to the last episode every run reached, and averaged.
 
+    A curriculum row counts its own environment's episodes; every training round runs one
+    episode in each training environment (rfl/learn/trainer.py), so its environment's
+    episode ``e`` is the run's training episode ``e x n_envs`` (``n_envs``: the run's
+    training environments). The returned ``episode`` is that run-level count, the x axis
+    of the learning curves.
+
     Args:
         curriculum: rows of :func:`rfl.analysis.loading.load_curriculum`.
         std_factor: band half-width in stds (the paper's Fig. 6: 0.25).
@@ -223,6 +229,8 @@ def summarize_curriculum(
     if curriculum.empty:
         raise ResultsError("the curriculum table is empty: no run wrote curriculum.csv")
     quantities = list(quantities) or ["pos_std", "ori_std"]
+    n_envs = curriculum.groupby("run_dir")["env_id"].transform("nunique")
+    curriculum = curriculum.assign(episode=curriculum["episode"] * n_envs)
     frames = []
     for (unc, variant), g in curriculum.groupby(["uncertainty", "variant"], sort=False):
         last = g.groupby("run_dir")["episode"].max().min()

@@ -448,6 +448,10 @@ def test_summarize_curriculum_holds_steps_and_averages(sweep: Path):
     assert pos["n_histories"].unique().tolist() == [len(SEEDS) * 2]
     ori = s[(s["uncertainty"] == "position") & (s["quantity"] == "ori_std")]
     assert (ori["center"] == 0.0).all()
+    # An environment's episode 25 is the run's training episode 50 (2 training envs).
+    raw = loading.load_curriculum(sweep)
+    assert pos["episode"].max() == 2 * raw["episode"].max()
+    assert set(pos["episode"]) == {2 * e for e in raw["episode"].unique()}
     assert (pos["center"] > 0.0).all()
 
 
