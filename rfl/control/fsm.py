@@ -222,6 +222,7 @@ class InsertionStateMachine:
         self.state = State.MOVE_TO_PREINSERT
         self.error: str | None = None
         self.contact_pos_m = np.zeros(3)
+        self.contact_found = False  # the first contact of this episode has been detected
 
     # ---- bookkeeping --------------------------------------------------------------------
 
@@ -278,6 +279,7 @@ class InsertionStateMachine:
         pos, rot = self._kin.fk(np.asarray(q0, float))
         self.error = None
         self.contact_pos_m = pos.copy()
+        self.contact_found = False
         self._start_pos = pos.copy()
         self._preinsert_pos = np.array(
             [*self._search_center_xy, self._hole[2] + self.cfg.preinsert_height_m]
@@ -362,6 +364,7 @@ class InsertionStateMachine:
         c = self.cfg
         if force[2] > c.contact_force_n:
             self.contact_pos_m = pos.copy()
+            self.contact_found = True
             self._enter(State.SEARCH_HOLE, t_s, pos, rot)
             return self._search_setpoint(0.0)
         travel = c.contact_speed_m_s * elapsed

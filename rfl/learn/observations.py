@@ -73,10 +73,9 @@ from dataclasses import dataclass
 import numpy as np
 from omegaconf import DictConfig
 
-from rfl.control.fsm import GRAVITY_M_S2, State
+from rfl.control.fsm import GRAVITY_M_S2
 from rfl.control.kinematics import TCP_ROT_IN_FLANGE
 from rfl.errors import ConfigError
-from rfl.sim.task import HOME_Q_RAD
 
 STATE_DIM = 12
 """Length of the state vector: position 3, Euler angles 3, force 3, torque 3."""
@@ -122,8 +121,6 @@ KINDS = ("proprio", "vision")
 HAND_CAMERA = "panda/peg/hand_camera"
 ROT_DOWN = np.diag([1.0, -1.0, -1.0])
 """Nominal tcp orientation: peg vertical, pointing down, tcp x along world x."""
-
-_AFTER_CONTACT = frozenset((State.SEARCH_HOLE, State.FORCE_ALIGNMENT, State.INSERTION, State.DONE))
 
 
 @dataclass(frozen=True)
@@ -202,7 +199,6 @@ class ObservationBuilder:
         self._camera_px = int(world.camera_size_px)
         self._renderer = None
         self._render_model = None
-        self._start_pos: np.ndarray | None = None
         self._qpos: np.ndarray | None = None
         self._force: np.ndarray | None = None
         self._torque: np.ndarray | None = None
@@ -223,7 +219,6 @@ class ObservationBuilder:
 
     def reset(self, env) -> None:
         """Bind to ``env``'s current physics (after ``env.reset()``); (re)create the renderer."""
-        task = env.task
         model, data = env.physics.model.ptr, env.physics.data.ptr
         # Views into MjData (valid until the physics is rebuilt, i.e. until the next reset).
         force_adr = int(model.sensor("panda/peg/wrist_force").adr[0])
@@ -231,10 +226,6 @@ class ObservationBuilder:
         self._force = data.sensordata[force_adr : force_adr + 3]
         self._torque = data.sensordata[torque_adr : torque_adr + 3]
         self._qpos = data.qpos[:7]
-        if self._start_pos is None:
-            # The state machine's contact_pos_m holds the start pose FK(HOME_Q) until the
-            # first contact (InsertionTask resets it from HOME_Q_RAD): same model, same bits.
-            self._start_pos = task.kinematics.fk(HOME_Q_RAD)[0].copy()
         if self.kind == "vision":
             model = env.physics.model.ptr
             if self._renderer is None or self._render_model is not model:
@@ -255,22 +246,17 @@ class ObservationBuilder:
 
     def contacted(self, env) -> bool:
         """Whether the state machine has detected the first contact in this episode."""
-        fsm = env.task.fsm
-        if fsm.state in _AFTER_CONTACT:
-            return True
-        return self._start_pos is not None and not np.array_equal(
-            fsm.contact_pos_m, self._start_pos
-        )
+        return env.task.contact_found
 
     def reference_pos(self, env) -> np.ndarray:
         """The point (3,), world frame, m, that the position entries are relative to."""
         if self.kind == "vision":
             return self._nominal_hole
-        fsm = env.task.fsm
-        if self.contacted(env):
-            return fsm.contact_pos_m
+        task = env.task
+        if task.contact_found:
+            return task.contact_pos_m
         # The nominal pre-insert position (from the nominal hole pose only).
-        return fsm.preinsert_pos_m
+        return task.preinsert_pos_m
 
     def wrench_tcp(self, rot_tcp: np.ndarray, sensor: np.ndarray) -> np.ndarray:
         """Tared contact wrench on the peg, tcp frame, about the tcp point, unscaled, (6,).
@@ -306,7 +292,7 @@ class ObservationBuilder:
         """The state vector (``self.dim``,) float32 (module docstring) of the bound physics."""
         if self._qpos is None:
             raise RuntimeError("ObservationBuilder.reset(env) must be called first")
-        pos, rot = env.task.kinematics.fk(self._qpos.copy())
+        pos, rot = env.task.tcp_pose(self._qpos.copy())
         sensor = np.empty(6)
         sensor[:3] = self._force
         sensor[3:] = self._torque

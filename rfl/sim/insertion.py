@@ -159,6 +159,29 @@ class InsertionTask(PegInHoleTask):
         del physics
         return self.residual.action_spec()
 
+    # ---- what the policy's observation reads (rfl.learn.observations) ------------------
+
+    @property
+    def contact_found(self) -> bool:
+        """Whether the state machine has detected the first contact in this episode."""
+        return self.fsm.contact_found
+
+    @property
+    def contact_pos_m(self) -> np.ndarray:
+        """The tcp position (3,), world frame, m, at the first contact (before it: the start
+        pose's); a view, not to be written."""
+        return self.fsm.contact_pos_m
+
+    @property
+    def preinsert_pos_m(self) -> np.ndarray:
+        """The pre-insert tcp position (3,), world frame, m, from the nominal hole only."""
+        return self.fsm.preinsert_pos_m
+
+    def tcp_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The controller's forward kinematics of joint angles ``q`` (7,) rad: the tcp
+        position (3,), m, and orientation (3, 3), world frame (what a robot reports)."""
+        return self.kinematics.fk(q)
+
     @property
     def policy_active(self) -> bool:
         """Whether the policy acts in the current state (``residual.states``)."""

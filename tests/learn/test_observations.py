@@ -129,6 +129,25 @@ def test_position_is_relative_to_preinsert_then_to_the_first_contact(nominal):
     assert np.linalg.norm(steps[i][1][:3]) < 1e-3
 
 
+def test_contact_found_turns_true_at_the_first_contact_and_stays(nominal):
+    _, env = nominal
+    env.reset()
+    start = env.task.contact_pos_m.copy()  # the start pose until the first contact
+    seen = []
+    ts = env.reset()
+    while not ts.last():
+        seen.append((env.task.fsm.state, env.task.contact_found))
+        if not env.task.contact_found:
+            np.testing.assert_array_equal(env.task.contact_pos_m, start)
+        ts = env.step(NO_ACTION)
+    flags = [found for _, found in seen]
+    first = flags.index(True)
+    assert seen[first][0] == State.SEARCH_HOLE and not any(flags[:first]) and all(flags[first:])
+    assert not np.array_equal(env.task.contact_pos_m, start)
+    env.reset()
+    assert not env.task.contact_found  # a reset clears it
+
+
 def test_position_entries_are_divided_by_pos_scale_and_clipped(nominal):
     cfg, env = nominal
     metres = ObservationBuilder(cfg, "proprio", pos_scale_m=1.0)
