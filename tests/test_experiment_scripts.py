@@ -45,3 +45,11 @@ def test_noisy_policy_holds_each_draw_and_draws_as_before_when_not_holding():
     assert np.array_equal(iid, np.clip(reference.normal(0.0, 0.2, (6, 7)), -1, 1))
     assert np.array_equal(held[:3], np.broadcast_to(iid[0], (3, 7)))
     assert np.array_equal(held[3:], np.broadcast_to(iid[1], (3, 7)))
+
+
+def test_policy_noise_runs_a_committed_policy_both_ways_on_the_same_holes():
+    compare_run = _load("policy_noise").compare_run
+    run = Path(__file__).resolve().parents[1] / "results/sweeps/paper/fig7_protocol_4envs/seed1"
+    rows = compare_run(run, episodes=1, pos_std_m=None, ori_std_rad=None)
+    assert len(rows) == 1 and rows[0]["ori_std_rad"] == 0.08 and rows[0]["pos_std_m"] == 0.005
+    assert {rows[0]["mean_success"], rows[0]["sampled_success"]} <= {0, 1}
