@@ -28,6 +28,14 @@ def check_positive(key: str, value: Any) -> float:
     return float(value)
 
 
+def check_sizes(sizes: dict[str, Any]) -> None:
+    """Raise naming the first key of ``sizes`` (config key -> value) whose value is not a
+    positive integer (a layer width, an observation or action size)."""
+    for key, value in sizes.items():
+        if not isinstance(value, int) or value <= 0:
+            raise ConfigError(key, f"must be a positive integer, got {value!r}")
+
+
 def check_nonnegative(key: str, value: Any) -> None:
     """Raise naming ``key`` unless ``value`` is a finite number >= 0."""
     if not math.isfinite(value) or value < 0:

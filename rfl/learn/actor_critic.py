@@ -69,12 +69,6 @@ def init_lstm(lstm: nn.LSTM, gain: float) -> None:
             nn.init.zeros_(param)
 
 
-def check_positive(key: str, value: int) -> None:
-    """Raise ConfigError naming ``key`` unless ``value`` is a positive integer."""
-    if not isinstance(value, int) or value <= 0:
-        raise ConfigError(key, f"must be a positive integer, got {value!r}")
-
-
 def check_log_std(init_log_std: float) -> None:
     """Raise ConfigError unless the initial log std is finite."""
     if not math.isfinite(init_log_std):

@@ -13,13 +13,13 @@ import itertools
 import torch
 from torch import Tensor, nn
 
+from rfl.checks import check_sizes
 from rfl.learn.actor_critic import (
     CRITIC_OUT_GAIN,
     HIDDEN_GAIN,
     ActorCritic,
     State,
     check_log_std,
-    check_positive,
     check_privileged,
     critic_input,
     head,
@@ -64,13 +64,14 @@ class RecurrentActorCritic(ActorCritic):
         normalize_observations: bool = False,
     ) -> None:
         super().__init__()
-        for key, value in (
-            ("model.obs_dim", obs_dim),
-            ("model.action_dim", action_dim),
-            ("model.hidden", hidden),
-            ("model.lstm_hidden", lstm_hidden),
-        ):
-            check_positive(key, value)
+        check_sizes(
+            {
+                "model.obs_dim": obs_dim,
+                "model.action_dim": action_dim,
+                "model.hidden": hidden,
+                "model.lstm_hidden": lstm_hidden,
+            }
+        )
         check_log_std(init_log_std)
         self.obs_dim = obs_dim
         self.policy_dim = check_privileged("model.obs_dim", obs_dim, privileged_dim)

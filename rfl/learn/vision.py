@@ -13,6 +13,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from rfl.checks import check_sizes
 from rfl.errors import ConfigError
 from rfl.learn.actor_critic import (
     CRITIC_OUT_GAIN,
@@ -22,7 +23,6 @@ from rfl.learn.actor_critic import (
     ActorCritic,
     State,
     check_log_std,
-    check_positive,
     check_privileged,
     critic_input,
     head,
@@ -73,13 +73,14 @@ class VisionActorCritic(ActorCritic):
         normalize_observations: bool = False,
     ) -> None:
         super().__init__()
-        for key, value in (
-            ("model.state_dim", state_dim),
-            ("model.action_dim", action_dim),
-            ("model.latent", latent),
-            ("model.hidden", hidden),
-        ):
-            check_positive(key, value)
+        check_sizes(
+            {
+                "model.state_dim": state_dim,
+                "model.action_dim": action_dim,
+                "model.latent": latent,
+                "model.hidden": hidden,
+            }
+        )
         if len(image_shape) != 3 or any(int(s) <= 0 for s in image_shape):
             raise ConfigError("model.image_shape", f"must be (H, W, C) > 0, got {image_shape!r}")
         check_log_std(init_log_std)
