@@ -1,0 +1,3 @@
+- seed=0
+- experiment=fig7_protocol
+- scale=paper

@@ -1,0 +1,3 @@
+- seed=1
+- experiment=fig7_protocol
+- scale=paper
