@@ -50,6 +50,9 @@ LAUNCHER = [
     "hydra.launcher.poll_s=2",
 ]
 IGNORED = ["wall_s"]  # the only column of metrics.csv that a resumed run may change
+SIGNAL_RUN_EPISODES = 320
+"""Training episodes of the run that the time-limit signal interrupts: it must still run
+when the signal comes, 30-60 s after its first checkpoint (64 episodes take about 25 s)."""
 
 
 def slurm_test(test):
@@ -232,19 +235,32 @@ def test_scontrol_requeue_and_a_preemption_resume_and_the_sweep_ends_collected(
 
 
 @slurm_test
-def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(
-    slurm_cluster, baseline, tmp_path
-):
+def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(slurm_cluster, tmp_path):
     """Seed 1's limit is cut to 1-2 minutes ahead once it has a checkpoint (``scontrol
     update``), so Slurm's ``--signal=USR2@90`` comes at its next time-limit check: submitit's
     handler requeues it (a timeout: limits of 10 minutes or less make every signal one) and
-    it resumes. Seed 2 crashes: FAILED in sacct, named in the summary; the sweep exits 1."""
+    it resumes. Seed 2 crashes: FAILED in sacct, named in the summary; the sweep exits 1.
+
+    The signal comes 30-60 s after the first checkpoint, so seed 1 trains
+    :data:`SIGNAL_RUN_EPISODES` episodes (minutes on one core), not the baseline's 64; its
+    uninterrupted reference runs beside it, outside Slurm, on the other core."""
     env = slurm_cluster
     sweep = tmp_path / "sweep"
     run = sweep / "both" / "hybrid" / "seed1"
     log = (tmp_path / "sweep.log").open("w")
-    overrides = ["seed=1,2", "variant=hybrid", "inject_faults.crash_seeds=[2]"]
+    length = f"scale.train_episodes={SIGNAL_RUN_EPISODES}"
+    overrides = ["seed=1,2", "variant=hybrid", "inject_faults.crash_seeds=[2]", length]
     limits = ["hydra.launcher.timeout_min=5", "hydra.launcher.signal_delay_s=90"]
+    reference = tmp_path / "reference"
+    settings = [*SMOKE, "seed=1", *overrides[1:], "scale.workers=1", f"hydra.run.dir={reference}"]
+    merged = {o.partition("=")[0]: o for o in settings}  # the later value of a key wins
+    reference_proc = subprocess.Popen(
+        [sys.executable, "-m", "rfl.run", *merged.values()],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     proc = subprocess.Popen(
         sweep_command(sweep, *overrides, *limits, "hydra.launcher.max_num_timeout=3"),
         cwd=REPO,
@@ -264,11 +280,13 @@ def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(
         wait_for(lambda: "Requeued job" in job_log(sweep, timed_out), 90, "the signal", proc)
         # Its next attempt gets the 5 minutes back (a requeued job keeps its time limit).
         slurm(env, "scontrol", "update", f"JobId={timed_out}", "TimeLimit=5")
-        code = proc.wait(timeout=420)
+        code = proc.wait(timeout=600)
+        assert reference_proc.wait(timeout=600) == 0, "the reference run failed"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        for p in (proc, reference_proc):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
         log.close()
     output = (tmp_path / "sweep.log").read_text()
     assert code == 1, output[-4000:]
@@ -284,7 +302,7 @@ def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(
     log_text = job_log(sweep, timed_out)
     assert "Caught signal SIGUSR2" in log_text and "this job is timed-out" in log_text
     assert f"{ATTEMPT_MARK} 2 of job {timed_out}" in log_text, log_text[-3000:]
-    assert_resumed_like(run, baseline / run.relative_to(sweep), log_text)
+    assert_resumed_like(run, reference, log_text)
 
 
 # ---- unit tests: Slurm's states and failure reasons ---------------------------------------
