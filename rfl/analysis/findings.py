@@ -13,7 +13,8 @@ The mean paired difference gets a 95 % percentile bootstrap interval over seeds
 (:func:`rfl.analysis.stats.stratified_bootstrap_ci` on the differences: seeds resampled
 with replacement). The verdict reads the ``late`` interval (more evaluation episodes than
 the final point): above 0, *reproduced*; below 0, *not reproduced* (the opposite
-ordering); otherwise *inconclusive*. The ``final`` interval is reported beside it.
+ordering); otherwise *inconclusive*; with fewer than :data:`MIN_SEEDS` paired seeds, no
+verdict. The ``final`` interval is reported beside it.
 
 Fig. 7's finding (F6) is one success rate against the paper's: :func:`clopper_pearson`.
 """
@@ -28,6 +29,9 @@ import pandas as pd
 
 from rfl.analysis.stats import mean_per_condition, stratified_bootstrap_ci
 
+MIN_SEEDS = 5
+"""Paired seeds a verdict needs (the quick-scale sweeps' count); with fewer, a percentile
+bootstrap over seeds has too few distinct resamples to mean anything."""
 LATE_FRACTION = 0.2
 """The ``late`` score averages the evaluation points of this last fraction of training."""
 N_BOOTSTRAP = 10_000
@@ -163,7 +167,11 @@ def compare(scores: pd.DataFrame, finding: Finding, seed: int = 0) -> dict[str, 
         row[f"mean_diff_{score}"] = float(ci.point)
         row[f"ci_low_{score}"] = float(ci.lower)
         row[f"ci_high_{score}"] = float(ci.upper)
-    row["verdict"] = verdict(float(row["ci_low_late"]), float(row["ci_high_late"]))
+    row["verdict"] = (
+        verdict(float(row["ci_low_late"]), float(row["ci_high_late"]))
+        if len(seeds) >= MIN_SEEDS
+        else f"too few seeds (< {MIN_SEEDS})"
+    )
     return row
 
 

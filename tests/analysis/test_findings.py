@@ -59,6 +59,7 @@ def test_verdict_follows_the_paired_interval(gap, expected):
 def test_only_findings_with_both_variants_are_compared():
     table = findings_table(_results(0.1, [0.0, 0.01]))
     assert set(table["finding"]) == {"F4"} and len(table) == 1
+    assert table["verdict"].tolist() == ["too few seeds (< 5)"]  # 2 paired seeds
     assert {f.key for f in FINDINGS} == {"F1", "F2", "F3", "F4", "F5"}
 
 
@@ -83,9 +84,9 @@ def test_protocol_table_pools_seeds_against_the_paper():
 
 def test_cli_prints_the_table_and_refuses_a_missing_file(tmp_path, capsys):
     path = tmp_path / "results.csv"
-    _results(0.2, [0.0, 0.01, -0.01]).to_csv(path, index=False)
+    _results(0.2, [0.0, 0.01, -0.01, 0.02, -0.02]).to_csv(path, index=False)
     assert main([str(path), "--out", str(tmp_path / "f.csv")]) == 0
     out = capsys.readouterr().out
-    assert "| F4 | both | hybrid - effort | 3 |" in out and "reproduced" in out
+    assert "| F4 | both | hybrid - effort | 5 |" in out and "reproduced" in out
     assert pd.read_csv(tmp_path / "f.csv")["verdict"].tolist() == ["reproduced"]
     assert main([str(tmp_path / "absent.csv")]) == 2
