@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 
 from rfl.analysis import figures, summaries
 from rfl.analysis.collection import collect
-from rfl.analysis.findings import clopper_pearson
+from rfl.analysis.findings import pooled_trials
 from rfl.analysis.loading import load_results
 from rfl.analysis.schema import ResultsError
 from rfl.analysis.table1 import table1_data
@@ -113,17 +113,14 @@ def _fig7_summary(
     last = evals[summaries.final_evaluations(evals)]
     if last.empty:  # no finished run: each run's last evaluation point
         last = evals[evals["episode"] == evals.groupby("run_id")["episode"].transform("max")]
-    last = last.assign(successes=(last["success_rate"] * last["episodes"]).round())
-    final = last.groupby(["uncertainty", "variant"], as_index=False).agg(
-        successes=("successes", "sum"), trials=("episodes", "sum"), n_seeds=("seed", "nunique")
-    )
-    final["center"] = final["successes"] / final["trials"]
-    bounds = [
-        clopper_pearson(int(k), int(n))
-        for k, n in zip(final["successes"], final["trials"], strict=True)
-    ]
-    final["lower"] = [b[0] for b in bounds]  # every seed's trials pooled: Clopper-Pearson 95 %
-    final["upper"] = [b[1] for b in bounds]
+    # Every seed's trials pooled, with their Clopper-Pearson 95 % interval.
+    rows = []
+    for (unc, variant), group in last.groupby(["uncertainty", "variant"]):
+        trials = pooled_trials(group)
+        trials["center"] = trials.pop("success")
+        rows.append({"uncertainty": unc, "variant": variant, "n_seeds": group["seed"].nunique()})
+        rows[-1].update(trials)
+    final = pd.DataFrame(rows)
     parts.append(final.assign(quantity="final_eval_success", episode=last["episode"].max()))
     out = pd.concat(parts, ignore_index=True)
     return out.reindex(columns=[*columns, "lower", "upper", "successes", "trials"])

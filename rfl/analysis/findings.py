@@ -230,6 +230,21 @@ PAPER_PROTOCOL_SUCCESS = 0.92
 """Fig. 7 (§VI): the robot's success over 25 trials at 0.08 rad after training."""
 
 
+def pooled_trials(rows: pd.DataFrame) -> dict[str, float]:
+    """Evaluation rows' trials pooled: successes (success_rate x episodes, rounded), trials,
+    their success rate and its Clopper-Pearson 95 % interval (``lower``, ``upper``)."""
+    successes = int((rows["success_rate"] * rows["episodes"]).round().sum())
+    trials = int(rows["episodes"].sum())
+    lower, upper = clopper_pearson(successes, trials)
+    return {
+        "successes": successes,
+        "trials": trials,
+        "success": successes / trials,
+        "lower": lower,
+        "upper": upper,
+    }
+
+
 def protocol_table(results: pd.DataFrame) -> pd.DataFrame:
     """F6: each seed's final evaluation (successes of its trials) and all seeds pooled,
     with Clopper-Pearson 95 % intervals, against :data:`PAPER_PROTOCOL_SUCCESS`.
@@ -238,29 +253,28 @@ def protocol_table(results: pd.DataFrame) -> pd.DataFrame:
     reproduced*; above it, *exceeded*.
     """
     evals = results[results["split"] == "eval"].sort_values(["run_dir", "episode"], kind="stable")
+    finals = evals.groupby("seed").tail(1)
+    groups = [(str(int(seed)), run) for seed, run in finals.groupby("seed")]
+    if groups:
+        groups.append(("pooled", finals))
     rows = []
-    for seed, run in evals.groupby("seed"):
-        final = run.iloc[-1]
-        trials = int(final["episodes"])
-        rows.append(
-            {"seed": str(int(seed)), "successes": round(float(final["success_rate"]) * trials),
-             "trials": trials}
-        )  # fmt: skip
-    if rows:
+    for seed, group in groups:
+        trials = pooled_trials(group)
+        if trials["upper"] < PAPER_PROTOCOL_SUCCESS:
+            verdict_text = "not reproduced"
+        elif trials["lower"] > PAPER_PROTOCOL_SUCCESS:
+            verdict_text = "exceeded"
+        else:
+            verdict_text = "reproduced"
         rows.append(
             {
-                "seed": "pooled",
-                "successes": sum(int(r["successes"]) for r in rows),
-                "trials": sum(int(r["trials"]) for r in rows),
+                "seed": seed,
+                "successes": trials["successes"],
+                "trials": trials["trials"],
+                "success": trials["success"],
+                "ci_low": trials["lower"],
+                "ci_high": trials["upper"],
+                "verdict": verdict_text,
             }
         )
-    for row in rows:
-        lower, upper = clopper_pearson(int(row["successes"]), int(row["trials"]))
-        row.update(success=row["successes"] / row["trials"], ci_low=lower, ci_high=upper)
-        if upper < PAPER_PROTOCOL_SUCCESS:
-            row["verdict"] = "not reproduced"
-        elif lower > PAPER_PROTOCOL_SUCCESS:
-            row["verdict"] = "exceeded"
-        else:
-            row["verdict"] = "reproduced"
     return pd.DataFrame(rows)
