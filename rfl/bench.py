@@ -28,6 +28,10 @@ Figures (name: meaning):
   its wall time per episode (training and evaluation episodes).
 - ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2 (dispatched to
   whichever worker is free; more episodes, less idle tail).
+- ``parallel_ceiling``, ``sweep_layout_speedup``, ``sweep_job_s_*``: bare physics in 2
+  pinned processes over 1 (the cores' own limit on any 2-worker speed-up), and two short
+  training runs as a local sweep runs them, one core per job against two
+  (:mod:`rfl.benchmarks.parallel`).
 - ``paper_fig5_runs``, ``paper_fig5_node_hours_64``, ``quick_run_minutes_2cores``: the
   paper-scale Fig. 5 sweep on a 64-core node and one scale=quick run on 2 cores, from
   ``train_s_per_episode`` and ``parallel_speedup``; formulas in
@@ -293,6 +297,14 @@ def bench_vision(cfg: DictConfig) -> dict[str, float]:
     from rfl.benchmarks.vision import vision
 
     return vision(cfg)
+
+
+@bench("parallel")
+def bench_parallel(cfg: DictConfig) -> dict[str, float]:
+    """The cores' parallel ceiling and a sweep's jobs layout (:mod:`rfl.benchmarks.parallel`)."""
+    from rfl.benchmarks.parallel import parallel
+
+    return parallel(cfg)
 
 
 @bench("policy_step")

@@ -85,3 +85,27 @@ def test_vision_renders_one_frame_per_policy_step_and_restores_the_renderer():
     cfg = compose_config([*VISION_OVERRIDES, *SHORT_RUN_OVERRIDES])
     assert _frames_per_policy_step(cfg) == 1.0
     assert CameraRenderer.render is render
+
+
+def test_parallel_figures_are_nan_on_one_core(monkeypatch):
+    import math
+
+    from rfl.benchmarks import parallel
+
+    monkeypatch.setattr(parallel, "available_cores", lambda: (0,))
+    figures = parallel.parallel(None)
+    assert set(figures) == {
+        "parallel_ceiling", "sweep_layout_speedup", "sweep_job_s_1core", "sweep_job_s_2cores",
+    }  # fmt: skip
+    assert all(math.isnan(v) for v in figures.values())
+
+
+def test_parallel_layouts_make_the_same_runs():
+    from rfl.benchmarks.parallel import SWEEP_RUN_OVERRIDES
+    from rfl.config import compose_config
+    from rfl.learn.provenance import config_hash
+
+    one = compose_config([*SWEEP_RUN_OVERRIDES, "seed=0", "scale.workers=1"])
+    two = compose_config([*SWEEP_RUN_OVERRIDES, "seed=0", "scale.workers=2"])
+    assert config_hash(one) == config_hash(two)  # the same run, whatever the layout
+    assert one.scale.n_train_envs == 4 and one.scale.episodes_per_update == 16

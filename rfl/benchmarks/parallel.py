@@ -1,0 +1,143 @@
+"""How two processes share the cores: the cores' own ceiling, and a local sweep's layout.
+
+- ``parallel_ceiling``: bare ``mujoco.mj_step`` throughput of 2 processes at once, each
+  pinned to its own core, over that of 1 process alone. No Python, no pipes, nothing
+  shared: the most any 2-worker speed-up (``parallel_speedup``) can be on these cores.
+- ``sweep_layout_speedup``: two short training runs (seeds 0 and 1 of one config, each a
+  ``python -m rfl.run`` process as a local sweep starts it) run as 1 core per job (both at
+  once, one episode worker each, each pinned to its core) against 2 cores per job (one
+  after the other, two episode workers each). Above 1, one job per core finishes a sweep
+  sooner: a job's PPO update leaves only its own core idle, and no round waits for the
+  slower of two workers. Both layouts give the same results (``scale.workers`` is not part
+  of a run's config hash, and ``tests/learn/test_run.py`` checks the metrics are equal).
+  ``sweep_job_s_1core`` and ``sweep_job_s_2cores`` are the wall seconds per run of each.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from rfl.cores import available_cores
+
+CEILING_STEPS = 20_000
+"""Physics steps each process times, per repeat."""
+
+SWEEP_RUN_OVERRIDES = (
+    "residual=hybrid",
+    "uncertainty=both",
+    "scale=quick",
+    "scale.train_episodes=96",
+    "scale.eval_interval=48",
+    "scale.eval_episodes=8",
+    "scale.zero_shot_episodes=8",
+    "scale.final_eval_episodes=8",
+    "scale.critic_warmup_episodes=16",
+)
+"""The short run of ``sweep_layout_speedup``: scale=quick's rounds (4 training environments,
+16 episodes per PPO update, Kostrikov's 10 epochs), 96 training and 32 evaluation episodes."""
+
+
+def _steps_per_s(core: int, barrier, results) -> None:
+    """Pinned to ``core``: best of 3 timings of CEILING_STEPS bare physics steps."""
+    import mujoco
+
+    from rfl.config import compose_config
+    from rfl.sim import build_env
+
+    os.sched_setaffinity(0, {core})
+    env = build_env(compose_config([]), pos_std_m=0.0, ori_std_rad=0.0, raw_torque=True)
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    if barrier is not None:
+        barrier.wait()
+    best = math.inf
+    for _ in range(3):
+        env.reset()
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, CEILING_STEPS)
+        best = min(best, time.perf_counter() - t0)
+    results.put(CEILING_STEPS / best)
+
+
+def parallel_ceiling(cores: tuple[int, int]) -> float:
+    """Physics throughput of two pinned processes at once over one alone."""
+    context = mp.get_context("spawn")
+    results = context.Queue()
+    alone = context.Process(target=_steps_per_s, args=(cores[0], None, results))
+    alone.start()
+    alone.join()
+    single = results.get()
+    barrier = context.Barrier(2)
+    pair = [context.Process(target=_steps_per_s, args=(c, barrier, results)) for c in cores]
+    for proc in pair:
+        proc.start()
+    for proc in pair:
+        proc.join()
+    return (results.get() + results.get()) / single
+
+
+def _start_run(seed: int, workers: int, cores: set[int], run_dir: Path) -> subprocess.Popen:
+    command = [
+        sys.executable,
+        "-m",
+        "rfl.run",
+        *SWEEP_RUN_OVERRIDES,
+        f"seed={seed}",
+        f"scale.workers={workers}",
+        f"hydra.run.dir={run_dir}",
+    ]
+    return subprocess.Popen(
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=lambda: os.sched_setaffinity(0, cores),
+    )
+
+
+def _wait(processes: list[subprocess.Popen]) -> None:
+    for proc in processes:
+        if proc.wait() != 0:
+            raise RuntimeError(f"benchmark run failed (exit {proc.returncode}): {proc.args}")
+
+
+def sweep_layout(cores: tuple[int, int], root: Path) -> tuple[float, float]:
+    """Wall seconds per run: (1 core per job, both at once; 2 cores per job, in turn)."""
+    t0 = time.perf_counter()
+    _wait([_start_run(seed, 1, {cores[seed]}, root / f"one_core/s{seed}") for seed in (0, 1)])
+    one_core = (time.perf_counter() - t0) / 2
+    t0 = time.perf_counter()
+    for seed in (0, 1):
+        _wait([_start_run(seed, 2, set(cores), root / f"two_cores/s{seed}")])
+    two_cores = (time.perf_counter() - t0) / 2
+    return one_core, two_cores
+
+
+def parallel(cfg: DictConfig) -> dict[str, float]:
+    """The figures of the module docstring (NaN on fewer than 2 cores)."""
+    del cfg  # fixed configurations: the figures compare layouts, not settings
+    cores = available_cores()
+    if len(cores) < 2:
+        nan = math.nan
+        return {
+            "parallel_ceiling": nan,
+            "sweep_layout_speedup": nan,
+            "sweep_job_s_1core": nan,
+            "sweep_job_s_2cores": nan,
+        }
+    pair = (cores[0], cores[1])
+    with tempfile.TemporaryDirectory() as tmp:
+        one_core, two_cores = sweep_layout(pair, Path(tmp))
+    return {
+        "parallel_ceiling": parallel_ceiling(pair),
+        "sweep_layout_speedup": two_cores / one_core,
+        "sweep_job_s_1core": one_core,
+        "sweep_job_s_2cores": two_cores,
+    }
