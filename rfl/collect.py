@@ -1,8 +1,9 @@
 """``python -m rfl.collect SWEEP_DIR``: gather a sweep's runs into one checked results table.
 
 Finds every run directory (one holding ``metrics.csv``) under ``SWEEP_DIR``, checks the
-runs together and writes ``results.csv``, ``results_curriculum.csv`` and
-``results_provenance.json`` (the commit(s), package versions and seeds behind the table).
+runs together and writes ``results.csv``, ``results_curriculum.csv``,
+``results_provenance.json`` (the commit(s), package versions and seeds behind the table)
+and ``results_runs.csv`` (one row per run: :mod:`rfl.analysis.runs`).
 It refuses, listing every problem and exiting 1, when seeds are duplicated or missing (a
 gap, seed sets that differ between variants, or a run the sweep was launched for that is
 absent, as its ``sweep_plan.json`` shows: a missing highest seed leaves no gap), runs

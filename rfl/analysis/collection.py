@@ -2,7 +2,8 @@
 
 :func:`collect` loads every run (:mod:`rfl.analysis.loading`), checks the whole with
 :func:`rfl.analysis.checks.check_results` and writes ``results.csv`` (every metrics row plus
-``run_dir`` and ``finished``), ``results_curriculum.csv`` and ``results_provenance.json``. It
+``run_dir`` and ``finished``), ``results_curriculum.csv``, ``results_provenance.json`` and
+``results_runs.csv`` (one row per run, :mod:`rfl.analysis.runs`). It
 refuses, raising :class:`rfl.analysis.schema.ResultsError` that names each problem, unless
 the caller allows that kind of problem explicitly.
 """
@@ -33,6 +34,7 @@ from rfl.analysis.loading import (
     load_provenance,
     sibling,
 )
+from rfl.analysis.runs import run_table
 from rfl.analysis.schema import DONE_FILE, ResultsError
 
 
@@ -111,7 +113,8 @@ def collect(
     Args:
         sweep_dir: the directory holding the run directories.
         out: the results table to write; default ``<sweep_dir>/results.csv``. Beside it go
-            ``<stem>_curriculum.csv`` and ``<stem>_provenance.json``.
+            ``<stem>_curriculum.csv``, ``<stem>_provenance.json`` and ``<stem>_runs.csv``
+            (:mod:`rfl.analysis.runs`).
         allow: problem kinds to accept (keys of :data:`ALLOW_FLAGS`, or their flags such as
             ``"--allow-mixed-commits"``); accepted problems are recorded in the provenance.
         write: ``False`` collects in memory only.
@@ -152,8 +155,10 @@ def collect(
         out_path.parent.mkdir(parents=True, exist_ok=True)
         cur_path = sibling(out_path, "curriculum", ".csv")
         prov_path = sibling(out_path, "provenance", ".json")
+        runs_path = sibling(out_path, "runs", ".csv")
         metrics.to_csv(out_path, index=False)
         curriculum.to_csv(cur_path, index=False)
         prov_path.write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n")
-        result.written = [out_path, cur_path, prov_path]
+        run_table(metrics, provenance).to_csv(runs_path, index=False)
+        result.written = [out_path, cur_path, prov_path, runs_path]
     return result

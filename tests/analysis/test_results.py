@@ -216,6 +216,7 @@ def test_collect_writes_table_curriculum_and_provenance(sweep: Path, tmp_path: P
         out,
         out.with_name("results_curriculum.csv"),
         out.with_name("results_provenance.json"),
+        out.with_name("results_runs.csv"),
     ]
     table, curriculum = loading.load_results(out)
     assert len(table) == n_runs() * (2 * len(EVAL_EPISODES) + 1)
