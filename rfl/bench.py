@@ -40,6 +40,8 @@ Figures (name: meaning):
   (:mod:`rfl.benchmarks.cuts`).
 - ``breakdown_*``: the shares of a training run's wall time (:mod:`rfl.benchmarks.breakdown`;
   ``--only breakdown`` prints the table).
+- ``ppo_*``: one PPO update at scale=quick's size (16 episodes) and its share of a
+  training episode's cost on one core (:mod:`rfl.benchmarks.ppo`).
 - ``policy_step_*``: one rollout policy step, the plain module against TorchRL's module
   paths, same weights (:mod:`rfl.benchmarks.policy_step`).
 - ``vision_*``: Fig. 3's vision path: the frame, the CNN step, a vision training episode
@@ -305,6 +307,14 @@ def bench_parallel(cfg: DictConfig) -> dict[str, float]:
     from rfl.benchmarks.parallel import parallel
 
     return parallel(cfg)
+
+
+@bench("ppo")
+def bench_ppo(cfg: DictConfig) -> dict[str, float]:
+    """One PPO update at scale=quick's size (:mod:`rfl.benchmarks.ppo`)."""
+    from rfl.benchmarks.ppo import ppo
+
+    return ppo(cfg)
 
 
 @bench("policy_step")

@@ -109,3 +109,17 @@ def test_parallel_layouts_make_the_same_runs():
     two = compose_config([*SWEEP_RUN_OVERRIDES, "seed=0", "scale.workers=2"])
     assert config_hash(one) == config_hash(two)  # the same run, whatever the layout
     assert one.scale.n_train_envs == 4 and one.scale.episodes_per_update == 16
+
+
+@pytest.mark.slow
+def test_ppo_bench_shares_add_up():
+    from rfl.benchmarks.ppo import ppo
+
+    figures = ppo(None)
+    per_episode, rollout = (
+        figures["ppo_s_per_train_episode"],
+        figures["ppo_rollout_s_per_train_episode"],
+    )
+    assert per_episode == pytest.approx(figures["ppo_update_s"] / 16)
+    assert figures["ppo_share_of_training"] == pytest.approx(per_episode / (per_episode + rollout))
+    assert 0.0 < figures["ppo_share_of_training"] < 1.0
