@@ -37,6 +37,8 @@ RUN_COLUMNS = (
 
 COMMIT_CHARS = 7
 """Characters of a run's git commit in the table."""
+DECIMALS = 6
+"""Decimals of the table's floats (success rates are counts over tens of episodes)."""
 
 
 def run_table(metrics: pd.DataFrame, provenance: Mapping[str, Mapping[str, Any]]) -> pd.DataFrame:
@@ -77,6 +79,5 @@ def run_table(metrics: pd.DataFrame, provenance: Mapping[str, Mapping[str, Any]]
             }
         )
     table = pd.DataFrame(rows, columns=list(RUN_COLUMNS))
-    return table.sort_values(["uncertainty", "variant", "seed"], kind="stable").reset_index(
-        drop=True
-    )
+    table = table.sort_values(["uncertainty", "variant", "seed"], kind="stable")
+    return table.reset_index(drop=True).round(DECIMALS)
