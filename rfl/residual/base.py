@@ -99,10 +99,15 @@ class ResidualMode(ABC):
         """Unit of each action dimension after scaling."""
 
     def action_spec(self) -> specs.BoundedArray:
-        """[-1, 1]^dim (the scale maps it to physical units)."""
-        return specs.BoundedArray(
-            (self.dim,), np.float64, -np.ones(self.dim), np.ones(self.dim), name=self.name
-        )
+        """[-1, 1]^dim (the scale maps it to physical units); built once (the composer asks
+        for it at every control step)."""
+        spec = self.__dict__.get("_action_spec")
+        if spec is None:
+            spec = specs.BoundedArray(
+                (self.dim,), np.float64, -np.ones(self.dim), np.ones(self.dim), name=self.name
+            )
+            self._action_spec = spec
+        return spec
 
     def scaled(self, action: np.ndarray) -> np.ndarray:
         """``clip(action, -1, 1) * scale``; raises :class:`NonFiniteActionError` on NaN/inf."""
