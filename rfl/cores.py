@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import os
 
-CORES_PER_SWEEP_JOB = 2
+CORES_PER_SWEEP_JOB = 1
 """Cores a local sweep gives each job when neither ``hydra.launcher.n_jobs`` nor
-``scale.workers`` says (two episode workers keep the learner's update short against the
-rollouts, measured as ``parallel_speedup`` by ``rfl.bench``)."""
+``scale.workers`` says: one job per core, each with one episode worker, finishes a sweep
+sooner than half as many jobs with two workers each (a job's PPO update then idles only its
+own core, and no round waits for the slower of two workers): ``sweep_layout_speedup`` of
+``python -m rfl.bench --only parallel``. A run's results do not depend on its workers."""
 
 
 def available_cores() -> tuple[int, ...]:

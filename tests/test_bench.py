@@ -95,7 +95,8 @@ def test_parallel_figures_are_nan_on_one_core(monkeypatch):
     monkeypatch.setattr(parallel, "available_cores", lambda: (0,))
     figures = parallel.parallel(None)
     assert set(figures) == {
-        "parallel_ceiling", "sweep_layout_speedup", "sweep_job_s_1core", "sweep_job_s_2cores",
+        "parallel_ceiling", "sweep_layout_speedup", "sweep_layout_speedup_with_startup",
+        "sweep_job_s_1core", "sweep_job_s_2cores",
     }  # fmt: skip
     assert all(math.isnan(v) for v in figures.values())
 

@@ -10,7 +10,11 @@
   sooner: a job's PPO update leaves only its own core idle, and no round waits for the
   slower of two workers. Both layouts give the same results (``scale.workers`` is not part
   of a run's config hash, and ``tests/learn/test_run.py`` checks the metrics are equal).
-  ``sweep_job_s_1core`` and ``sweep_job_s_2cores`` are the wall seconds per run of each.
+  The times compared are each run's own ``wall_s`` from its zero-shot point to its end
+  (``metrics.csv``): the steady state of a long run, without the process start and
+  imports that a 30-minute run does not notice. ``sweep_job_s_1core`` and
+  ``sweep_job_s_2cores`` are those seconds per run (the first halved: two runs share them);
+  ``sweep_layout_speedup_with_startup`` compares whole processes instead.
 """
 
 from __future__ import annotations
@@ -24,26 +28,27 @@ import tempfile
 import time
 from pathlib import Path
 
+import pandas as pd
 from omegaconf import DictConfig
 
 from rfl.cores import available_cores
 
-CEILING_STEPS = 20_000
+CEILING_STEPS = 100_000
 """Physics steps each process times, per repeat."""
 
 SWEEP_RUN_OVERRIDES = (
     "residual=hybrid",
     "uncertainty=both",
     "scale=quick",
-    "scale.train_episodes=96",
-    "scale.eval_interval=48",
+    "scale.train_episodes=192",
+    "scale.eval_interval=96",
     "scale.eval_episodes=8",
     "scale.zero_shot_episodes=8",
     "scale.final_eval_episodes=8",
     "scale.critic_warmup_episodes=16",
 )
 """The short run of ``sweep_layout_speedup``: scale=quick's rounds (4 training environments,
-16 episodes per PPO update, Kostrikov's 10 epochs), 96 training and 32 evaluation episodes."""
+16 episodes per PPO update, Kostrikov's 10 epochs), 192 training and 32 evaluation episodes."""
 
 
 def _steps_per_s(core: int, barrier, results) -> None:
@@ -108,16 +113,31 @@ def _wait(processes: list[subprocess.Popen]) -> None:
             raise RuntimeError(f"benchmark run failed (exit {proc.returncode}): {proc.args}")
 
 
-def sweep_layout(cores: tuple[int, int], root: Path) -> tuple[float, float]:
-    """Wall seconds per run: (1 core per job, both at once; 2 cores per job, in turn)."""
+def _steady_s(run_dir: Path) -> float:
+    """A run's wall seconds from its zero-shot point to its end (``metrics.csv``)."""
+    wall = pd.read_csv(run_dir / "metrics.csv")["wall_s"]
+    return float(wall.iloc[-1] - wall.iloc[0])
+
+
+def sweep_layout(cores: tuple[int, int], root: Path) -> dict[str, float]:
+    """Seconds per run of each layout, steady state and whole processes (module doc)."""
+    one, two = root / "one_core", root / "two_cores"
     t0 = time.perf_counter()
-    _wait([_start_run(seed, 1, {cores[seed]}, root / f"one_core/s{seed}") for seed in (0, 1)])
-    one_core = (time.perf_counter() - t0) / 2
+    _wait([_start_run(seed, 1, {cores[seed]}, one / f"s{seed}") for seed in (0, 1)])
+    one_process_s = (time.perf_counter() - t0) / 2
     t0 = time.perf_counter()
     for seed in (0, 1):
-        _wait([_start_run(seed, 2, set(cores), root / f"two_cores/s{seed}")])
-    two_cores = (time.perf_counter() - t0) / 2
-    return one_core, two_cores
+        _wait([_start_run(seed, 2, set(cores), two / f"s{seed}")])
+    two_process_s = (time.perf_counter() - t0) / 2
+    # Both 1-core runs ran at once: their mean steady time yields two runs.
+    one_core = sum(_steady_s(one / f"s{seed}") for seed in (0, 1)) / 2 / 2
+    two_cores = sum(_steady_s(two / f"s{seed}") for seed in (0, 1)) / 2
+    return {
+        "sweep_layout_speedup": two_cores / one_core,
+        "sweep_layout_speedup_with_startup": two_process_s / one_process_s,
+        "sweep_job_s_1core": one_core,
+        "sweep_job_s_2cores": two_cores,
+    }
 
 
 def parallel(cfg: DictConfig) -> dict[str, float]:
@@ -129,15 +149,11 @@ def parallel(cfg: DictConfig) -> dict[str, float]:
         return {
             "parallel_ceiling": nan,
             "sweep_layout_speedup": nan,
+            "sweep_layout_speedup_with_startup": nan,
             "sweep_job_s_1core": nan,
             "sweep_job_s_2cores": nan,
         }
     pair = (cores[0], cores[1])
     with tempfile.TemporaryDirectory() as tmp:
-        one_core, two_cores = sweep_layout(pair, Path(tmp))
-    return {
-        "parallel_ceiling": parallel_ceiling(pair),
-        "sweep_layout_speedup": two_cores / one_core,
-        "sweep_job_s_1core": one_core,
-        "sweep_job_s_2cores": two_cores,
-    }
+        layout = sweep_layout(pair, Path(tmp))
+    return {"parallel_ceiling": parallel_ceiling(pair), **layout}
