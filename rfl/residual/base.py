@@ -87,6 +87,10 @@ class ResidualMode(ABC):
         if np.any(scale < 0) or not np.all(np.isfinite(scale)):
             raise ValueError(f"residual '{self.name}': scale must be finite and >= 0")
         self.scale = scale
+        # Built once: the composer asks for it at every control step.
+        self._action_spec = specs.BoundedArray(
+            (self.dim,), np.float64, -np.ones(self.dim), np.ones(self.dim), name=self.name
+        )
 
     @property
     @abstractmethod
@@ -99,15 +103,8 @@ class ResidualMode(ABC):
         """Unit of each action dimension after scaling."""
 
     def action_spec(self) -> specs.BoundedArray:
-        """[-1, 1]^dim (the scale maps it to physical units); built once (the composer asks
-        for it at every control step)."""
-        spec = self.__dict__.get("_action_spec")
-        if spec is None:
-            spec = specs.BoundedArray(
-                (self.dim,), np.float64, -np.ones(self.dim), np.ones(self.dim), name=self.name
-            )
-            self._action_spec = spec
-        return spec
+        """[-1, 1]^dim (the scale maps it to physical units)."""
+        return self._action_spec
 
     def scaled(self, action: np.ndarray) -> np.ndarray:
         """``clip(action, -1, 1) * scale``; raises :class:`NonFiniteActionError` on NaN/inf."""
