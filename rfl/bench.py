@@ -150,39 +150,20 @@ def _episode_vs_rollout(
 ) -> tuple[float, float, int]:
     """Best wall time of one whole episode's stepping and of its ``mujoco.rollout`` replay.
 
-    Returns (episode seconds, replay seconds, physics steps). The episode is stepped
-    through ``env.step`` (state machine, composer and the 1 kHz kernel); the replay runs
-    the same number of physics steps from the same initial state with the recorded
-    torques, in C with no Python per step. In the policy's states the action is the
-    constant ``action_value`` in every dimension.
+    Returns (episode seconds, replay seconds, physics steps). Episodes are recorded by
+    :func:`rfl.benchmarks.replay.record_episode` and each replayed twice, interleaved so
+    that both see the same machine load.
     """
-    from mujoco import rollout
-
-    from rfl.sim import build_env, loop
+    from rfl.benchmarks.replay import record_episode, replay_s
+    from rfl.sim import build_env
 
     env = build_env(cfg)
-    zero = np.zeros(env.action_spec().shape)
-    action = np.full(env.action_spec().shape, action_value)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     best_episode = best_replay = float("inf")
-    for _ in range(repeats):  # interleaved, so both see the same machine load
-        timestep = env.reset()
-        model, data = env.physics.model.ptr, env.physics.data.ptr
-        initial = np.empty(mujoco.mj_stateSize(model, spec))
-        mujoco.mj_getState(model, data, initial, spec)
-        env.task.start_trace()
-        t0 = time.perf_counter()
-        while not timestep.last():
-            timestep = env.step(action if env.task.policy_active else zero)
-        best_episode = min(best_episode, time.perf_counter() - t0)
-        trace = env.task.trace()
-        first = loop.TRACE_COLUMNS.index("tau_cmd1")
-        control = np.ascontiguousarray(trace[:, first : first + 7])
-        replay_data = mujoco.MjData(model)
+    for _ in range(repeats):
+        initial, control, episode_s = record_episode(env, action_value)
+        best_episode = min(best_episode, episode_s)
         for _ in range(2):
-            t0 = time.perf_counter()
-            rollout.rollout(model, replay_data, initial[None], control[None])
-            best_replay = min(best_replay, time.perf_counter() - t0)
+            best_replay = min(best_replay, replay_s(env.physics.model.ptr, initial, control))
     return best_episode, best_replay, len(control)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from rfl.bench import main
@@ -124,3 +125,24 @@ def test_ppo_bench_shares_add_up():
     assert per_episode == pytest.approx(figures["ppo_update_s"] / 16)
     assert figures["ppo_share_of_training"] == pytest.approx(per_episode / (per_episode + rollout))
     assert 0.0 < figures["ppo_share_of_training"] < 1.0
+
+
+def test_the_replay_reference_ends_in_the_episodes_own_state():
+    """The ratios' reference simulates the same physics: the rollout of an episode's
+    recorded torques reaches the episode's final state bit for bit."""
+    import mujoco
+    from mujoco import rollout
+
+    from rfl.benchmarks.replay import record_episode
+    from rfl.config import compose_config
+    from rfl.sim import build_env
+
+    env = build_env(compose_config(["uncertainty=none"]))
+    initial, control, episode_s = record_episode(env)
+    model = env.physics.model.ptr
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    final = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, env.physics.data.ptr, final, spec)
+    states, _ = rollout.rollout(model, mujoco.MjData(model), initial[None], control[None])
+    assert control.shape == (states.shape[1], 7) and episode_s > 0
+    np.testing.assert_array_equal(states[0, -1], final)
