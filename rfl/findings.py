@@ -37,14 +37,17 @@ def _markdown(table: pd.DataFrame, protocol: bool) -> str:
         return "\n".join(lines)
     head = (
         "| finding | setting | better - worse | seeds | late: means | late: per-seed differences"
-        " | late: mean difference [95 % CI] | final: mean difference [95 % CI] | verdict |"
+        " | late: mean difference [95 % CI] | final: per-seed differences"
+        " | final: mean difference [95 % CI] | verdict |"
     )
-    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+    lines = [head, "|---|---|---|---|---|---|---|---|---|---|"]
     for r in table.itertuples():
         lines.append(
-            f"| {r.finding} | {r.uncertainty} | {r.better} - {r.worse} | {r.seeds} | "
+            f"| {r.finding} | {r.uncertainty} | {r.better} - {r.worse} | "
+            f"{r.seeds} ({r.seed_list}) | "
             f"{r.better_late:.2f} vs {r.worse_late:.2f} | {r.diff_late} | "
             f"{r.mean_diff_late:+.3f} [{r.ci_low_late:+.3f}, {r.ci_high_late:+.3f}] | "
+            f"{r.diff_final} | "
             f"{r.mean_diff_final:+.3f} [{r.ci_low_final:+.3f}, {r.ci_high_final:+.3f}] | "
             f"{r.verdict} |"
         )

@@ -138,7 +138,8 @@ def verdict(lower: float, upper: float) -> str:
 def compare(scores: pd.DataFrame, finding: Finding, seed: int = 0) -> dict[str, object] | None:
     """The paired test of ``finding`` on :func:`run_scores`' table; None without both variants.
 
-    Returns the finding, the seeds both variants have, each variant's mean ``late`` and
+    Returns the finding, the seeds both variants have (their count and, in the order of the
+    per-seed differences, their list), each variant's mean ``late`` and
     ``final`` score, the mean paired differences with their intervals, and the verdict.
     """
     setting = scores[scores["uncertainty"] == finding.uncertainty]
@@ -154,6 +155,7 @@ def compare(scores: pd.DataFrame, finding: Finding, seed: int = 0) -> dict[str, 
         "better": finding.better,
         "worse": finding.worse,
         "seeds": len(seeds),
+        "seed_list": " ".join(str(int(s)) for s in seeds),
     }
     rng = np.random.default_rng(seed)
     for score in ("late", "final"):

@@ -50,7 +50,7 @@ def test_late_score_is_the_mean_of_the_last_fifth_without_the_final_point():
 def test_verdict_follows_the_paired_interval(gap, expected):
     table = findings_table(_results(gap, [0.05, -0.05, 0.02, -0.02, 0.0]))
     row = table[(table["better"] == "hybrid") & (table["worse"] == "effort")].iloc[0]
-    assert row["verdict"] == expected and row["seeds"] == 5
+    assert row["verdict"] == expected and row["seeds"] == 5 and row["seed_list"] == "0 1 2 3 4"
     assert row["mean_diff_late"] == pytest.approx(gap, abs=1e-12)
     assert row["ci_low_late"] <= gap <= row["ci_high_late"]
     assert row["mean_diff_final"] == pytest.approx(gap)
@@ -87,6 +87,6 @@ def test_cli_prints_the_table_and_refuses_a_missing_file(tmp_path, capsys):
     _results(0.2, [0.0, 0.01, -0.01, 0.02, -0.02]).to_csv(path, index=False)
     assert main([str(path), "--out", str(tmp_path / "f.csv")]) == 0
     out = capsys.readouterr().out
-    assert "| F4 | both | hybrid - effort | 5 |" in out and "reproduced" in out
+    assert "| F4 | both | hybrid - effort | 5 (0 1 2 3 4) |" in out and "reproduced" in out
     assert pd.read_csv(tmp_path / "f.csv")["verdict"].tolist() == ["reproduced"]
     assert main([str(tmp_path / "absent.csv")]) == 2
