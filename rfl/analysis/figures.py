@@ -164,12 +164,15 @@ def draw_curves(
 
     ``shaded`` fills ``[lower, upper]``; otherwise draws error bars. A variant with one
     seed gets a plain line. Each variant has its paper name, colour and marker
-    (:func:`variant_styles`); its final evaluation (rows with ``final``) is a star of its
+    (:func:`variant_styles`), one legend entry across the panels, with its seed count where
+    the curves' counts differ; its final evaluation (rows with ``final``) is a star of its
     colour at its episode, not joined to the curve. The title ends with the seed count.
     """
     uncs = uncertainty_order(summary["uncertainty"])
     styles = variant_styles(list(summary["variant"]))
     final = summary["final"].astype(bool) if "final" in summary else summary["episode"] < 0
+    counts = summary[~final].groupby("variant")["n_seeds"].agg(lambda n: sorted(set(n)))
+    uniform = len({n for variant_counts in counts for n in variant_counts}) <= 1
     fig, axes = new_figure(len(uncs))
     for i, (ax, unc) in enumerate(zip(axes, uncs, strict=True)):
         panel = summary[summary["uncertainty"] == unc]
@@ -177,13 +180,15 @@ def draw_curves(
             rows = panel[panel["variant"] == variant]
             color, marker = styles[variant]
             label = variant_label(variant)
+            if not uniform:
+                label = f"{label} ({seed_count_text(counts[variant])})"
             c = rows[~final.loc[rows.index]].sort_values("episode")
             x, y = c["episode"].to_numpy(), c["center"].to_numpy()
             fmt = f"{marker}-"
             if c.empty:
                 pass
             elif int(c["n_seeds"].iloc[0]) < 2:
-                ax.plot(x, y, fmt, ms=4, color=color, label=f"{label} (1 seed)")
+                ax.plot(x, y, fmt, ms=4, color=color, label=label)
             elif shaded:
                 ax.plot(x, y, fmt, ms=4, color=color, label=label)
                 ax.fill_between(x, c["lower"], c["upper"], color=color, alpha=0.2, lw=0)

@@ -119,10 +119,24 @@ def test_a_single_seed_variant_has_no_error_bars(sweep, tmp_path):
     df = loading.load_metrics(single)
     fig = figures.learning_curves(df)
     for ax in fig.axes:
-        assert sorted(labelled(ax)) == ["joint effort action (1 seed)", "joint space hybrid"]
+        assert sorted(labelled(ax)) == [
+            "joint effort action (1 seed)",
+            f"joint space hybrid ({len(SEEDS)} seeds)",
+        ]
         assert len(errorbars(ax)) == 1
     fig = figures.iqm_curves(df, rng=np.random.default_rng(0), n_bootstrap=100)
     assert all(len(bands(ax)) == 1 for ax in fig.axes)
+
+
+def test_a_variant_with_other_seed_counts_in_other_panels_has_one_legend_entry(sweep, tmp_path):
+    partial = tmp_path / "partial"
+    shutil.copytree(sweep, partial)
+    for seed in SEEDS[1:]:
+        shutil.rmtree(partial / UNCERTAINTIES[0] / "effort" / f"seed_{seed}")
+    fig = figures.learning_curves(loading.load_metrics(partial))
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend.count(f"joint effort action (1-{len(SEEDS)} seeds)") == 1
+    assert sum("joint effort action" in label for label in legend) == 1
 
 
 def test_three_uncertainties_give_three_panels_in_paper_order(tmp_path):

@@ -3,4 +3,3 @@
 - variant=effort
 - experiment=fig5_contact
 - scale=quick
-- scale.workers=1

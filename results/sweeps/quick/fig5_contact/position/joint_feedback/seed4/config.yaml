@@ -223,7 +223,7 @@ scale:
   critic_warmup_episodes: 50
   n_train_envs: 4
   n_eval_envs: 4
-  workers: 1
+  workers: null
   episodes_per_update: 16
 inject_faults:
   nan_action_episodes: []

@@ -3,4 +3,3 @@
 - variant=joint_feedback
 - experiment=fig5_contact
 - scale=quick
-- scale.workers=1
