@@ -121,11 +121,6 @@ def variant_styles(variants: Sequence[str]) -> dict[str, tuple[str, str]]:
     }
 
 
-def variant_colors(variants: Sequence[str]) -> dict[str, str]:
-    """The colour of :func:`variant_styles` per variant."""
-    return {v: color for v, (color, _) in variant_styles(variants).items()}
-
-
 def seed_count_text(n_seeds: Sequence[int]) -> str:
     """``"5 seeds"``, or ``"3-5 seeds"`` when curves have different counts."""
     counts = sorted({int(n) for n in n_seeds})

@@ -87,11 +87,6 @@ def recorded_identity(run_dir: Path) -> tuple[str | None, int | None]:
     return digest, (int(seed) if seed is not None else None)
 
 
-def recorded_hash(run_dir: Path) -> str | None:
-    """The config hash of the run in ``run_dir`` (its marker's, else its provenance's)."""
-    return recorded_identity(run_dir)[0]
-
-
 def check_same_seed(run_dir: Path, config_hash: str, seed: int) -> None:
     """Refuse a directory that holds another seed of the same config.
 
