@@ -166,8 +166,8 @@ def draw_curves(
     uncs = uncertainty_order(summary["uncertainty"])
     styles = variant_styles(list(summary["variant"]))
     final = summary["final"].astype(bool) if "final" in summary else summary["episode"] < 0
-    counts = summary[~final].groupby("variant")["n_seeds"].agg(lambda n: sorted(set(n)))
-    uniform = len({n for variant_counts in counts for n in variant_counts}) <= 1
+    curves = summary[~final]
+    uniform = curves["n_seeds"].nunique() <= 1
     fig, axes = new_figure(len(uncs))
     for i, (ax, unc) in enumerate(zip(axes, uncs, strict=True)):
         panel = summary[summary["uncertainty"] == unc]
@@ -176,7 +176,8 @@ def draw_curves(
             color, marker = styles[variant]
             label = variant_label(variant)
             if not uniform:
-                label = f"{label} ({seed_count_text(counts[variant])})"
+                variant_seeds = curves.loc[curves["variant"] == variant, "n_seeds"]
+                label += f" ({seed_count_text(variant_seeds)})"
             c = rows[~final.loc[rows.index]].sort_values("episode")
             x, y = c["episode"].to_numpy(), c["center"].to_numpy()
             fmt = f"{marker}-"
