@@ -10,6 +10,10 @@ from __future__ import annotations
 
 import os
 
+TORCH_THREADS = 1
+"""Torch intra-op threads of a run's learner and of each episode worker: parallelism comes
+from the worker processes (a 64-unit LSTM step is too small to split across threads)."""
+
 CORES_PER_SWEEP_JOB = 1
 """Cores a local sweep gives each job when neither ``hydra.launcher.n_jobs`` nor
 ``scale.workers`` says: one job per core, each with one episode worker, finishes a sweep

@@ -14,6 +14,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from rfl.cores import TORCH_THREADS
+
 PACKAGES = (
     "rfl",
     "mujoco",
@@ -119,6 +121,9 @@ def code_changed(paths: list[str]) -> bool:
 def provenance(cfg: DictConfig) -> dict[str, Any]:
     """Commit and dirty flag, package versions, seed, thread counts, platform.
 
+    ``threads.torch`` is the learner's and each episode worker's torch thread count
+    (:data:`rfl.cores.TORCH_THREADS`), not the launching process's.
+
     ``git_dirty`` is true when a tracked file outside :data:`OUTPUT_DIRS` has uncommitted
     changes; ``git_changed_paths`` lists every changed tracked file (at most 50).
     """
@@ -130,8 +135,6 @@ def provenance(cfg: DictConfig) -> dict[str, Any]:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = None
-    import torch
-
     return {
         "git_commit": _git("rev-parse", "HEAD"),
         "git_dirty": code_changed(paths) if status is not None else None,
@@ -141,7 +144,7 @@ def provenance(cfg: DictConfig) -> dict[str, Any]:
         "seed": int(cfg.seed),
         "config_hash": config_hash(cfg),
         "threads": {
-            "torch": torch.get_num_threads(),
+            "torch": TORCH_THREADS,
             "cpus": os.cpu_count(),
             "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
             "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from rfl.cores import TORCH_THREADS
 from rfl.learn.agent import ModelPolicy
 from rfl.learn.models import HeldNoise, log_prob, make_model
 from rfl.learn.observations import ObservationBuilder
@@ -181,7 +182,7 @@ class EpisodeRunner:
     def __init__(self, cfg: DictConfig) -> None:
         from rfl.sim import build_env
 
-        torch.set_num_threads(1)
+        torch.set_num_threads(TORCH_THREADS)
         self.cfg = cfg
         self.env = build_env(cfg)
         self.action_dim = int(self.env.action_spec().shape[0])

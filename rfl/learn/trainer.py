@@ -37,7 +37,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from rfl.analysis.schema import CURRICULUM_COLUMNS, DONE_FILE, METRIC_COLUMNS
 from rfl.config import PPOConfig, to_schema
-from rfl.cores import episode_workers
+from rfl.cores import TORCH_THREADS, episode_workers
 from rfl.curriculum import make_curriculum
 from rfl.learn.batch import episode_batch
 from rfl.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -147,7 +147,7 @@ class Trainer:
         self.ppo = to_schema(PPOConfig, cfg.algo)
         self.hash = config_hash(cfg)
         self.run_id = f"{variant_name(cfg)}-{cfg.uncertainty.name}-{self.hash[:6]}-s{cfg.seed}"
-        torch.set_num_threads(1)
+        torch.set_num_threads(TORCH_THREADS)
         self.pool = EpisodePool(cfg, episode_workers(self.scale.workers))
         from rfl.sim import build_env
 

@@ -1,12 +1,14 @@
-"""The config hash: what identifies a run's condition across seeds and code changes."""
+"""Provenance: the config hash that identifies a run's condition, and what a run records."""
 
 from __future__ import annotations
 
 import pytest
+import torch
 from omegaconf import OmegaConf
 
 from rfl.config import compose_config
-from rfl.learn.provenance import NEUTRAL_ADDED_KEYS, config_hash
+from rfl.cores import TORCH_THREADS
+from rfl.learn.provenance import NEUTRAL_ADDED_KEYS, config_hash, provenance
 
 
 def _without(cfg, group: str, key: str):
@@ -78,3 +80,13 @@ def test_only_changes_outside_the_outputs_make_a_run_dirty(monkeypatch, porcelai
     record = prov.provenance(compose_config(["seed=3"]))
     assert record["git_dirty"] is dirty
     assert record["git_changed_paths"] == prov.changed_paths(porcelain)
+
+
+def test_provenance_records_the_runs_torch_threads_not_the_launchers():
+    launcher = torch.get_num_threads()
+    torch.set_num_threads(TORCH_THREADS + 1)
+    try:
+        record = provenance(compose_config(["residual=hybrid"]))
+    finally:
+        torch.set_num_threads(launcher)
+    assert record["threads"]["torch"] == TORCH_THREADS
