@@ -1,0 +1,6 @@
+- seed=1
+- uncertainty=position
+- variant=effort
+- experiment=fig5_contact
+- scale=quick
+- scale.workers=1

@@ -1,0 +1,6 @@
+- seed=3
+- uncertainty=position
+- variant=effort
+- experiment=fig5_contact
+- scale=quick
+- scale.workers=1

@@ -1,0 +1,6 @@
+- seed=0
+- uncertainty=position
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
+- scale.workers=1

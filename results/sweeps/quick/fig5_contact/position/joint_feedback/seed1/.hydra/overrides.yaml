@@ -1,0 +1,6 @@
+- seed=1
+- uncertainty=position
+- variant=joint_feedback
+- experiment=fig5_contact
+- scale=quick
+- scale.workers=1

@@ -1,0 +1,6 @@
+- seed=0
+- uncertainty=position
+- variant=scratch
+- experiment=fig5_contact
+- scale=quick
+- scale.workers=1
