@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 
 TORCH_THREADS = 1
-"""Torch intra-op threads of a run's learner and of each episode worker: parallelism comes
-from the worker processes (a 64-unit LSTM step is too small to split across threads)."""
+"""Torch intra-op threads of a run's learner and of each episode worker: a run's parallelism
+is its worker processes, one per core, which more threads per process would oversubscribe."""
 
 CORES_PER_SWEEP_JOB = 1
 """Cores a local sweep gives each job when neither ``hydra.launcher.n_jobs`` nor
