@@ -37,6 +37,8 @@ from torch import Tensor, nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import LSTMModule
 
+from rfl.cores import TORCH_THREADS
+
 STEPS = 500
 """Policy steps per timed run."""
 REPEATS = 15
@@ -83,7 +85,7 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
     )
 
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    torch.set_num_threads(TORCH_THREADS)
     model = make_model(cfg, len(cfg.residual.scale))
     if not isinstance(model, RecurrentActorCritic):
         raise ValueError("policy_step measures the recurrent model (observation=proprio)")

@@ -20,6 +20,8 @@ import time
 import torch
 from omegaconf import DictConfig
 
+from rfl.cores import TORCH_THREADS
+
 EPISODES = 16
 """Training episodes per update (scale=quick's ``episodes_per_update``)."""
 
@@ -34,7 +36,7 @@ def ppo(cfg: DictConfig) -> dict[str, float]:
     from rfl.learn.ppo import make_optimizer, ppo_update
     from rfl.learn.rollout import EpisodeJob, EpisodeRunner
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(TORCH_THREADS)
     qcfg = compose_config(["scale=quick"])
     start = qcfg.uncertainty.initial
     runner = EpisodeRunner(qcfg)

@@ -31,6 +31,7 @@ import torch
 from omegaconf import DictConfig
 
 from rfl.benchmarks.replay import SHORT_RUN_OVERRIDES
+from rfl.cores import TORCH_THREADS
 
 VISION_OVERRIDES = ("experiment=fig3_vision", "variant=effort_b0")
 """Fig. 3's vision config (the variant's action size does not change the vision path)."""
@@ -84,7 +85,7 @@ def _frame_and_cnn(cfg: DictConfig) -> dict[str, float]:
     model.eval()
     obs = model_input(builder(env))
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    torch.set_num_threads(TORCH_THREADS)
     try:
         model.step(obs, model.initial_state(1))
         cnn_ms = _best_ms(lambda: model.step(obs, model.initial_state(1)), 10)
