@@ -29,18 +29,20 @@ from rfl.sweep.slurm import (
 )
 
 REPO = Path(__file__).resolve().parents[2]
-# 64 training episodes, an evaluation point every 16: a run of about 60 s of episodes after
-# a start of about 15 s (2-core x86 CPU). Its first checkpoint comes after
-# one episode (the controller alone's evaluation); from there it runs long enough to be
-# still running when Slurm acts on an interruption: a requeue kills it KillWait (5 s) after
-# SIGTERM; a preemption ends the GraceTime (5 s) at slurmctld's next periodic check (8-16 s
-# after the preemption began, measured) and then waits KillWait; a time-limit signal comes
-# at the next check (every 30 s).
+# 192 training episodes, an evaluation point every 48: about 70 s of episodes after a start
+# of about 15 s, one job per core of a 2-core x86 CPU (64 episodes took 23 s). Its first
+# checkpoint comes after one episode (the controller alone's evaluation); from there it must
+# still run when Slurm acts on an interruption, up to about 36 s later: a requeue kills it
+# KillWait (5 s) after SIGTERM; a preemption, submitted once the requeue has taken effect,
+# ends the GraceTime (5 s) at slurmctld's next periodic check (8-16 s after the preemption
+# began, measured) and then waits KillWait. With 64 episodes a preempted run once ended
+# within its grace time and never resumed. A time-limit signal comes at the next check
+# (every 30 s): that test trains longer still (SIGNAL_RUN_EPISODES).
 SMOKE = [
     "experiment=fig5_contact",
     "scale=smoke",
-    "scale.train_episodes=64",
-    "scale.eval_interval=16",
+    "scale.train_episodes=192",
+    "scale.eval_interval=48",
     "scale.zero_shot_episodes=1",
 ]
 LAUNCHER = [
@@ -52,7 +54,7 @@ LAUNCHER = [
 IGNORED = ["wall_s"]  # the only column of metrics.csv that a resumed run may change
 SIGNAL_RUN_EPISODES = 320
 """Training episodes of the run that the time-limit signal interrupts: it must still run
-when the signal comes, 30-60 s after its first checkpoint (64 episodes take about 25 s)."""
+when the signal comes, 30-60 s after its first checkpoint (192 episodes take about 70 s)."""
 
 
 def slurm_test(test):
@@ -242,7 +244,7 @@ def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(slurm_c
     it resumes. Seed 2 crashes: FAILED in sacct, named in the summary; the sweep exits 1.
 
     The signal comes 30-60 s after the first checkpoint, so seed 1 trains
-    :data:`SIGNAL_RUN_EPISODES` episodes (minutes on one core), not the baseline's 64; its
+    :data:`SIGNAL_RUN_EPISODES` episodes (minutes on one core), not the baseline's 192; its
     uninterrupted reference runs beside it, outside Slurm, on the other core."""
     env = slurm_cluster
     sweep = tmp_path / "sweep"
