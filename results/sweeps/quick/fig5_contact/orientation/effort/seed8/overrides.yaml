@@ -1,0 +1,5 @@
+- seed=8
+- uncertainty=orientation
+- variant=effort
+- experiment=fig5_contact
+- scale=quick
