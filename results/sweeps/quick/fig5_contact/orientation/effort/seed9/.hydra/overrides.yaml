@@ -1,0 +1,5 @@
+- seed=9
+- uncertainty=orientation
+- variant=effort
+- experiment=fig5_contact
+- scale=quick

@@ -1,0 +1,5 @@
+- seed=9
+- uncertainty=orientation
+- variant=joint_feedback
+- experiment=fig5_contact
+- scale=quick
