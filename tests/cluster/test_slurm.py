@@ -29,15 +29,15 @@ from rfl.sweep.slurm import (
 )
 
 REPO = Path(__file__).resolve().parents[2]
-# 192 training episodes, an evaluation point every 48: about 70 s of episodes after a start
-# of about 15 s, one job per core of a 2-core x86 CPU (64 episodes took 23 s). Its first
-# checkpoint comes after one episode (the controller alone's evaluation); from there it must
-# still run when Slurm acts on an interruption, up to about 36 s later: a requeue kills it
-# KillWait (5 s) after SIGTERM; a preemption, submitted once the requeue has taken effect,
-# ends the GraceTime (5 s) at slurmctld's next periodic check (8-16 s after the preemption
-# began, measured) and then waits KillWait. With 64 episodes a preempted run once ended
-# within its grace time and never resumed. A time-limit signal comes at the next check
-# (every 30 s): that test trains longer still (SIGNAL_RUN_EPISODES).
+# 192 training episodes, an evaluation point every 48: about 70 s of episodes (three times
+# the 23 s that 64 took) after a start of about 15 s, one job per core of a 2-core x86 CPU.
+# Its first checkpoint comes after one episode (the controller alone's evaluation); from
+# there it must still run when Slurm acts on an interruption, up to about 36 s later: a
+# requeue kills it KillWait (5 s) after SIGTERM; a preemption, submitted once the requeue
+# has taken effect, ends the GraceTime (5 s) at slurmctld's next periodic check (8-16 s
+# after the preemption began, measured) and then waits KillWait. With 64 episodes a
+# preempted run once ended within its grace time and never resumed. A time-limit signal
+# comes at the next check (every 30 s): that test trains longer still (SIGNAL_RUN_EPISODES).
 SMOKE = [
     "experiment=fig5_contact",
     "scale=smoke",
