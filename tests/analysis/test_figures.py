@@ -22,7 +22,7 @@ from rfl.analysis.collection import collect
 from rfl.analysis.findings import clopper_pearson
 from rfl.analysis.schema import ResultsError
 from rfl.plot import main as plot_main
-from tests.analysis.test_results import (
+from tests.analysis.fake_sweep import (
     EVAL_EPISODES,
     FINAL_BONUS,
     FINAL_EVAL_EPISODES,

@@ -9,7 +9,7 @@ import pytest
 
 from rfl.analysis.collection import collect
 from rfl.analysis.runs import RUN_COLUMNS
-from tests.analysis.test_results import (
+from tests.analysis.fake_sweep import (
     EVAL_EPISODES,
     FINAL_BONUS,
     ZERO_SHOT_SUCCESS,

@@ -7,135 +7,24 @@ import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
-from rfl.analysis import checks, loading, schema, summaries, table1
+from rfl.analysis import checks, loading, schema
 from rfl.analysis.collection import collect
 from rfl.analysis.schema import ResultsError
 from rfl.collect import main as collect_main
 from rfl.errors import RflError
-
-VARIANTS = ("hybrid", "effort")
-UNCERTAINTIES = ("position", "both")
-SEEDS = (0, 1, 2)
-EVAL_EPISODES = (0, 50, 100, 150, 200)
-ZERO_SHOT_SUCCESS = 0.2
-FINAL_BONUS = 0.02
-"""A finished run's final evaluation (after its last periodic one, at the same episode):
-its curve's last value plus this."""
-PACKAGES = {"numpy": "2.4.6", "torch": "2.13.0", "mujoco": "3.3.0"}
-
-
-def curve(variant: str, seed: int, episodes: Sequence[int]) -> np.ndarray:
-    """Synthetic success rates: the controller's zero-shot rate, rising per variant."""
-    e = np.asarray(episodes, dtype=float)
-    top = 0.9 if variant == "hybrid" else 0.6
-    rise = (top - ZERO_SHOT_SUCCESS) * (1.0 - np.exp(-e / 80.0))
-    noise = 0.05 * np.sin(1.0 + seed + e / 37.0) * (e > 0)
-    return np.clip(ZERO_SHOT_SUCCESS + rise + noise, 0.0, 1.0)
-
-
-FINAL_EVAL_EPISODES = 25
-"""Episodes of a finished run's final evaluation (the other points have 20)."""
-
-
-def write_run(
-    run_dir: Path,
-    *,
-    variant: str,
-    uncertainty: str,
-    seed: int,
-    episodes: Sequence[int] = EVAL_EPISODES,
-    commit: str = "abc123",
-    dirty: bool = False,
-    packages: dict[str, str] | None = None,
-    done: bool = True,
-    n_envs: int = 2,
-) -> Path:
-    """One run directory in the format of ``python -m rfl.run``; a finished run (``done``)
-    ends with its final evaluation, an eval row at the last episode after the periodic one."""
-    run_dir.mkdir(parents=True)
-    run_id = f"{variant}-{uncertainty}-s{seed}"
-    rows = []
-    values = list(zip(episodes, curve(variant, seed, episodes), strict=True))
-    points = [("train", ep, sr) for ep, sr in values] + [("eval", ep, sr) for ep, sr in values]
-    if done:
-        points.append(("eval", episodes[-1], min(1.0, points[-1][2] + FINAL_BONUS)))
-    n_final = len(points) - 1 if done else -1
-    for i, (split, ep, sr) in enumerate(points):
-        rows.append(
-            {
-                "run_id": run_id,
-                "seed": seed,
-                "config_hash": "0123",  # digits only: must stay a string
-                "variant": variant,
-                "uncertainty": uncertainty,
-                "episode": ep,
-                "learning_steps": ep * 10,
-                "env_steps": ep * 400,
-                "split": split,
-                "success_rate": sr if split == "eval" else min(1.0, sr + 0.05),
-                "pos_std": 0.016 if uncertainty == "position" else 0.015,
-                "ori_std": 0.0 if uncertainty == "position" else 0.1,
-                "wall_s": 1.5 * ep,
-                "episodes": FINAL_EVAL_EPISODES if i == n_final else 20,
-            }
-        )
-    pd.DataFrame(rows).to_csv(run_dir / "metrics.csv", index=False)
-    cur = []
-    for env in range(n_envs):
-        pos = 0.007 if uncertainty != "orientation" else 0.0
-        ori = 0.05 if uncertainty != "position" else 0.0
-        for k, ep in enumerate(range(0, max(episodes) + 1, 25)):
-            change = 1 if (k + env + seed) % 3 else -1
-            pos = max(0.0, pos + 0.001 * change) if pos > 0 else 0.0
-            ori = max(0.0, ori + 0.01 * change) if ori > 0 else 0.0
-            cur.append(
-                {
-                    "env_id": env,
-                    "episode": ep,
-                    "success_rate": 0.65 + 0.1 * change,
-                    "pos_std": pos,
-                    "ori_std": ori,
-                    "change": change,
-                }
-            )
-    pd.DataFrame(cur).to_csv(run_dir / "curriculum.csv", index=False)
-    provenance = {
-        "git_commit": commit,
-        "git_dirty": dirty,
-        "packages": packages or dict(PACKAGES),
-        "seed": seed,
-        "threads": {"torch": 1},
-        "platform": "Linux-x86_64",
-        "config_hash": "0123",
-    }
-    (run_dir / "provenance.json").write_text(json.dumps(provenance))
-    (run_dir / "config.yaml").write_text(f"seed: {seed}\nvariant: {variant}\n")
-    if done:
-        (run_dir / "DONE").write_text("")
-    return run_dir
-
-
-def make_sweep(
-    root: Path,
-    variants: Sequence[str] = VARIANTS,
-    uncertainties: Sequence[str] = UNCERTAINTIES,
-    seeds: Sequence[int] = SEEDS,
-) -> Path:
-    """A finished, clean sweep: ``root/<uncertainty>/<variant>/seed_<s>/``."""
-    for unc in uncertainties:
-        for variant in variants:
-            for seed in seeds:
-                write_run(
-                    root / unc / variant / f"seed_{seed}",
-                    variant=variant,
-                    uncertainty=unc,
-                    seed=seed,
-                )
-    return root
+from tests.analysis.fake_sweep import (
+    EVAL_EPISODES,
+    PACKAGES,
+    SEEDS,
+    UNCERTAINTIES,
+    VARIANTS,
+    ZERO_SHOT_SUCCESS,
+    make_sweep,
+    write_run,
+)
 
 
 @pytest.fixture
@@ -374,102 +263,6 @@ def test_unknown_allow_kind_is_rejected(sweep: Path):
 
 def test_check_results_on_a_clean_sweep_is_empty(sweep: Path):
     assert checks.check_results(loading.load_metrics(sweep), loading.load_provenance(sweep)) == []
-
-
-# --- summaries ------------------------------------------------------------------------------
-
-
-def test_align_curves_exact_schedule(sweep: Path):
-    df = loading.load_metrics(sweep)
-    g = df[(df["variant"] == "hybrid") & (df["uncertainty"] == "both") & (df["split"] == "eval")]
-    episodes, scores, runs = summaries.align_curves(g)
-    assert list(episodes) == list(EVAL_EPISODES)
-    assert scores.shape == (len(SEEDS), len(EVAL_EPISODES))
-    assert len(runs) == len(SEEDS)
-
-
-def test_align_curves_bins_different_schedules_and_drops_incomplete_bins():
-    rows = pd.DataFrame(
-        {
-            "run_dir": ["a"] * 4 + ["b"] * 3,
-            "episode": [0, 50, 100, 150, 0, 48, 97],
-            "success_rate": [0.1, 0.3, 0.5, 0.7, 0.2, 0.4, 0.6],
-        }
-    )
-    episodes, scores, runs = summaries.align_curves(rows)
-    assert list(episodes) == [0, 50, 100]  # 150: run b never got there
-    assert runs == ["a", "b"]
-    np.testing.assert_allclose(scores, [[0.1, 0.3, 0.5], [0.2, 0.4, 0.6]])
-
-
-def test_episode_bins():
-    got = summaries.episode_bins(np.array([0, 1, 50, 51, 100]), 50)
-    assert list(got) == [0, 50, 50, 100, 100]
-
-
-def test_summarize_curves_mean_matches_hand_computation(sweep: Path):
-    df = loading.load_metrics(sweep)
-    s = summaries.summarize_curves(df, std_factor=0.25)
-    # The curve's points, and the final evaluation of each (variant, uncertainty) apart.
-    assert len(s) == len(VARIANTS) * len(UNCERTAINTIES) * (len(EVAL_EPISODES) + 1)
-    final = s[s["final"]]
-    assert len(final) == len(VARIANTS) * len(UNCERTAINTIES)
-    assert (final["episode"] == EVAL_EPISODES[-1]).all()
-    last = [curve("effort", seed, EVAL_EPISODES)[-1] + FINAL_BONUS for seed in SEEDS]
-    row = final[(final["variant"] == "effort") & (final["uncertainty"] == "position")]
-    assert row["center"].item() == pytest.approx(np.mean(last))
-    curve_rows = s[~s["final"]]
-    assert curve_rows.groupby(["variant", "uncertainty"])["episode"].max().eq(200).all()
-    row = s[(s["variant"] == "effort") & (s["uncertainty"] == "position") & (s["episode"] == 100)]
-    values = [curve("effort", seed, [100])[0] for seed in SEEDS]
-    assert row["center"].item() == pytest.approx(np.mean(values))
-    assert row["upper"].item() - row["center"].item() == pytest.approx(0.25 * np.std(values))
-    assert s.loc[s["episode"] == 0, "center"].to_numpy() == pytest.approx(ZERO_SHOT_SUCCESS)
-
-
-def test_summarize_curves_iqm_needs_rng_and_gives_intervals(sweep: Path):
-    df = loading.load_metrics(sweep)
-    with pytest.raises(ValueError, match="rng"):
-        summaries.summarize_curves(df, statistic="iqm")
-    s = summaries.summarize_curves(
-        df, statistic="iqm", n_bootstrap=200, rng=np.random.default_rng(0)
-    )
-    assert (s["lower"] <= s["center"] + 1e-12).all() and (s["center"] <= s["upper"] + 1e-12).all()
-
-
-def test_summarize_curves_unknown_split(sweep: Path):
-    with pytest.raises(ResultsError, match="split 'test'"):
-        summaries.summarize_curves(loading.load_metrics(sweep), split="test")
-
-
-def test_summarize_curriculum_holds_steps_and_averages(sweep: Path):
-    s = summaries.summarize_curriculum(loading.load_curriculum(sweep))
-    assert set(s["quantity"]) == {"pos_std", "ori_std"}
-    pos = s[(s["uncertainty"] == "position") & (s["quantity"] == "pos_std")]
-    assert pos["n_histories"].unique().tolist() == [len(SEEDS) * 2]
-    ori = s[(s["uncertainty"] == "position") & (s["quantity"] == "ori_std")]
-    assert (ori["center"] == 0.0).all()
-    # An environment's episode 25 is the run's training episode 50 (2 training envs).
-    raw = loading.load_curriculum(sweep)
-    assert pos["episode"].max() == 2 * raw["episode"].max()
-    assert set(pos["episode"]) == {2 * e for e in raw["episode"].unique()}
-    assert (pos["center"] > 0.0).all()
-
-
-def test_hold_is_a_step_function():
-    got = summaries._hold(
-        np.array([0, 10, 20]), np.array([1.0, 2.0, 3.0]), np.array([0, 5, 10, 25])
-    )
-    assert list(got) == [1.0, 1.0, 2.0, 3.0]
-
-
-def test_table1_data_matches_the_paper():
-    t = table1.table1_data()
-    assert list(t.columns) == ["position", "orientation", "both"]
-    assert t.loc[("pos_std_m", "eval")].tolist() == pytest.approx([0.016, 0.0, 0.015])
-    assert t.loc[("ori_std_rad", "initial")].tolist() == pytest.approx([0.0, 0.05, 0.05])
-    assert t.loc[("ori_std_rad", "eval")].tolist() == pytest.approx([0.0, 0.15, 0.1])
-    assert t.loc[("success_rate_bounds", "")].tolist() == [(0.6, 0.7)] * 3
 
 
 # --- the CLI ---------------------------------------------------------------------------------
