@@ -1,0 +1,5 @@
+- seed=5
+- uncertainty=both
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
