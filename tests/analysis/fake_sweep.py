@@ -6,6 +6,7 @@ Shared by the analysis tests (collection, summaries, figures, run tables).
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -131,3 +132,11 @@ def make_sweep(
                     seed=seed,
                 )
     return root
+
+
+def rewrite_run(sweep: Path, uncertainty: str, variant: str, seed: int, **changes) -> Path:
+    """Replace the run ``sweep/<uncertainty>/<variant>/seed_<seed>`` of :func:`make_sweep` by
+    one written with ``changes`` (keyword arguments of :func:`write_run`)."""
+    run_dir = sweep / uncertainty / variant / f"seed_{seed}"
+    shutil.rmtree(run_dir)
+    return write_run(run_dir, variant=variant, uncertainty=uncertainty, seed=seed, **changes)

@@ -23,13 +23,9 @@ from tests.analysis.fake_sweep import (
     VARIANTS,
     ZERO_SHOT_SUCCESS,
     make_sweep,
+    rewrite_run,
     write_run,
 )
-
-
-@pytest.fixture
-def sweep(tmp_path: Path) -> Path:
-    return make_sweep(tmp_path / "sweep")
 
 
 def n_runs() -> int:
@@ -182,14 +178,7 @@ def test_refuses_variants_with_different_seed_sets(sweep: Path):
 
 
 def test_refuses_mixed_commits_naming_both(sweep: Path):
-    shutil.rmtree(sweep / "both" / "effort" / "seed_2")
-    write_run(
-        sweep / "both" / "effort" / "seed_2",
-        variant="effort",
-        uncertainty="both",
-        seed=2,
-        commit="def456",
-    )
+    rewrite_run(sweep, "both", "effort", 2, commit="def456")
     err = refusal(sweep)
     assert [i.kind for i in err.issues] == ["mixed_commits"]
     assert "abc123" in str(err) and "def456" in str(err)
@@ -198,14 +187,8 @@ def test_refuses_mixed_commits_naming_both(sweep: Path):
 
 
 def test_refuses_dirty_trees_and_mixed_versions(sweep: Path):
-    shutil.rmtree(sweep / "position" / "hybrid" / "seed_0")
-    write_run(
-        sweep / "position" / "hybrid" / "seed_0",
-        variant="hybrid",
-        uncertainty="position",
-        seed=0,
-        dirty=True,
-        packages={**PACKAGES, "torch": "2.12.0"},
+    rewrite_run(
+        sweep, "position", "hybrid", 0, dirty=True, packages={**PACKAGES, "torch": "2.12.0"}
     )
     err = refusal(sweep)
     assert [i.kind for i in err.issues] == ["dirty", "mixed_versions"]

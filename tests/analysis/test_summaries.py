@@ -18,14 +18,7 @@ from tests.analysis.fake_sweep import (
     VARIANTS,
     ZERO_SHOT_SUCCESS,
     curve,
-    make_sweep,
 )
-
-
-@pytest.fixture
-def sweep(tmp_path: Path) -> Path:
-    return make_sweep(tmp_path / "sweep")
-
 
 # --- summaries ------------------------------------------------------------------------------
 
