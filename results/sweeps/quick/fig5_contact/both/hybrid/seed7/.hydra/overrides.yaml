@@ -1,0 +1,5 @@
+- seed=7
+- uncertainty=both
+- variant=hybrid
+- experiment=fig5_contact
+- scale=quick

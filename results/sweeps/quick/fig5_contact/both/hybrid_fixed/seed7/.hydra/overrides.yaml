@@ -1,0 +1,5 @@
+- seed=7
+- uncertainty=both
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
