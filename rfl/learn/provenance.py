@@ -15,6 +15,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from rfl.cores import TORCH_THREADS
+from rfl.numerics import cpu_model, portable_numerics
 
 PACKAGES = (
     "rfl",
@@ -119,10 +120,13 @@ def code_changed(paths: list[str]) -> bool:
 
 
 def provenance(cfg: DictConfig) -> dict[str, Any]:
-    """Commit and dirty flag, package versions, seed, thread counts, platform.
+    """Commit and dirty flag, package versions, seed, thread counts, platform and CPU.
 
     ``threads.torch`` is the learner's and each episode worker's torch thread count
     (:data:`rfl.cores.TORCH_THREADS`), not the launching process's.
+
+    ``cpu`` is the CPU's model name and ``portable_numerics`` whether the run had
+    :data:`rfl.numerics.PORTABLE_NUMERICS_ENV` (results then do not depend on the CPU).
 
     ``git_dirty`` is true when a tracked file outside :data:`OUTPUT_DIRS` has uncommitted
     changes; ``git_changed_paths`` lists every changed tracked file (at most 50).
@@ -150,6 +154,8 @@ def provenance(cfg: DictConfig) -> dict[str, Any]:
             "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
         },
         "platform": platform.platform(),
+        "cpu": cpu_model(),
+        "portable_numerics": portable_numerics(),
     }
 
 

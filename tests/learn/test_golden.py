@@ -8,23 +8,38 @@ refactor leaves them as they are; a change that alters a result regenerates them
 commit and says why::
 
     RFL_UPDATE_GOLDEN=1 python -m pytest tests/learn/test_golden.py
+
+The run is a child process started with :data:`rfl.numerics.PORTABLE_NUMERICS_ENV`, so that
+its tables do not depend on the CPU's BLAS and vector kernels: they are the same on every
+x86-64 machine. They do depend on the package versions, which is why ``pyproject.toml`` pins
+the physics (MuJoCo and dm-control).
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from rfl.config import compose_config
-from rfl.run import train
+from rfl.numerics import PORTABLE_NUMERICS_ENV
 
 GOLDEN_DIR = Path(__file__).resolve().parents[1] / "golden"
 GOLDEN_OVERRIDES = ["residual=hybrid", "scale=smoke", "curriculum.window=2", "seed=0"]
 TABLES = ("metrics.csv", "learner.csv", "curriculum.csv")
 WALL_CLOCK_COLUMNS = frozenset({"wall_s"})
+GOLDEN_RUN = """
+import sys
+from pathlib import Path
+from rfl.config import compose_config
+from rfl.run import train
+cfg = compose_config(sys.argv[2:])
+assert cfg.controller.name == "adaptive" and cfg.uncertainty.name == "both"
+train(cfg, Path(sys.argv[1]), progress=False)
+"""
 
 
 def _deterministic(path: Path) -> str:
@@ -35,9 +50,9 @@ def _deterministic(path: Path) -> str:
 
 @pytest.mark.slow
 def test_the_golden_smoke_run_reproduces_its_tables_exactly(tmp_path):
-    cfg = compose_config(GOLDEN_OVERRIDES)
-    assert cfg.controller.name == "adaptive" and cfg.uncertainty.name == "both"
-    train(cfg, tmp_path / "run", progress=False)
+    env = {**os.environ, **PORTABLE_NUMERICS_ENV}
+    command = [sys.executable, "-c", GOLDEN_RUN, str(tmp_path / "run"), *GOLDEN_OVERRIDES]
+    subprocess.run(command, env=env, check=True, timeout=600)
     produced = {name: _deterministic(tmp_path / "run" / name) for name in TABLES}
     assert len(pd.read_csv(tmp_path / "run" / "curriculum.csv")) > 0
     if os.environ.get("RFL_UPDATE_GOLDEN"):

@@ -124,13 +124,14 @@ def test_evaluate_sequence_equals_stepping(with_resets: bool) -> None:
     torch.testing.assert_close(mean.detach(), ref_mean, atol=1e-6, rtol=0)
     torch.testing.assert_close(values.detach(), ref_value, atol=1e-6, rtol=0)
 
-    # The reset really matters: the column without a reset at t=3 would differ.
+    # The reset really matters: the column without a reset at t=3 would differ, and the steps
+    # before it would not (up to rounding: BLAS may block a longer segment's products otherwise).
     if with_resets:
         no_reset = starts.clone()
         no_reset[3, 0] = False
         other, _, _ = model.evaluate_sequence(obs, state, no_reset)
         assert not torch.allclose(other[3:, 0], mean[3:, 0])
-        torch.testing.assert_close(other[:3], mean[:3], atol=0, rtol=0)
+        torch.testing.assert_close(other[:3], mean[:3], atol=1e-6, rtol=0)
 
     # Autograd flows through the sequence (the learner's path).
     values.sum().backward()
@@ -225,10 +226,10 @@ def test_vision_model_shapes_and_sequences() -> None:
     seq = {PIXELS_KEY: _images((T, B, 84, 84, 3), 2), STATE_KEY: torch.randn(T, B, OBS_DIM)}
     mean, log_std, values = model.evaluate_sequence(seq, (), torch.zeros(T, B, dtype=torch.bool))
     assert mean.shape == log_std.shape == (T, B, ACTION_DIM) and values.shape == (T, B)
-    for t in range(T):
+    for t in range(T):  # a few float32 ulps: the convolutions pick kernels by batch size
         m_t, _, v_t, _ = model.step({k: v[t] for k, v in seq.items()}, ())
-        torch.testing.assert_close(mean[t].detach(), m_t, atol=1e-6, rtol=0)
-        torch.testing.assert_close(values[t].detach(), v_t, atol=1e-6, rtol=0)
+        torch.testing.assert_close(mean[t].detach(), m_t, atol=1e-6, rtol=1e-6)
+        torch.testing.assert_close(values[t].detach(), v_t, atol=1e-6, rtol=1e-6)
     with pytest.raises(ValueError, match="pixels"):
         model.step({PIXELS_KEY: _images((B, 64, 64, 3), 3), STATE_KEY: torch.randn(B, 12)}, ())
 

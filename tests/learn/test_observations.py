@@ -199,16 +199,20 @@ def test_wrench_is_tared_in_free_space(nominal):
 def test_pressing_shows_along_the_tcp_z_axis():
     """During the spiral search the controller presses with 8 N; in the tcp frame (z out of
     the peg's tip) the environment's force on the peg is about -8 N. Single readings
-    chatter between ~0 and ~25 N (stiff contact), so compare the mean."""
-    cfg = compose_config(["uncertainty=position", "seed=0", "residual=none"])
-    env = build_env(cfg)
-    builder = ObservationBuilder(cfg, "proprio")
-    steps = run_until(env, builder, lambda e: False)
-    search = np.array([unscaled_wrench(o) for s, o in steps if s == State.SEARCH_HOLE])
-    assert len(search) > 20
-    mean = search.mean(axis=0)
+    chatter between ~0 and ~25 N (stiff contact), and one episode's mean lies anywhere in
+    -5 to -9.5 N (and its lateral force up to 12 N where the peg rubs the rim), so compare
+    the mean over the search readings of five episodes."""
+    search = []
+    for seed in range(5):
+        cfg = compose_config(["uncertainty=position", f"seed={seed}", "residual=none"])
+        env = build_env(cfg)
+        builder = ObservationBuilder(cfg, "proprio")
+        steps = run_until(env, builder, lambda e: False)
+        search += [unscaled_wrench(o) for s, o in steps if s == State.SEARCH_HOLE]
+    assert len(search) > 100
+    mean = np.mean(search, axis=0)
     assert -10.0 < mean[2] < -6.0
-    assert abs(mean[2]) > 2 * np.abs(mean[:2]).max()
+    assert abs(mean[2]) > np.abs(mean[:2]).max()
     assert np.abs(mean[3:]).max() < 0.5
 
 

@@ -64,7 +64,7 @@ def test_same_seed_same_metrics_other_seed_differs(tmp_path):
     assert lr.iloc[0] == pytest.approx(3e-4) and lr.is_monotonic_decreasing
     provenance = json.loads((run / "provenance.json").read_text())
     assert provenance["seed"] == 1 and "torch" in provenance["packages"]
-    assert set(provenance) >= {"git_commit", "git_dirty", "threads", "platform"}
+    assert set(provenance) >= {"git_commit", "git_dirty", "threads", "platform", "cpu"}
     # The first evaluation point is the controller alone at training episode 0.
     first = a[a["split"] == "eval"].iloc[0]
     assert first["episode"] == 0 and first["learning_steps"] == 0
