@@ -127,8 +127,9 @@ def help_page() -> str:
 
 def _write_records(run_dir: Path, cfg: DictConfig, overrides: list[str] | None) -> None:
     """``overrides.yaml``, ``.hydra/`` (as Hydra writes them), ``config.yaml`` (resolved) and
-    ``provenance.json``: written once the run holds its directory's lock."""
-    from rfl.learn.provenance import atomic_write_text, provenance
+    ``provenance.json`` (with the earlier starts' provenance of a resumed run): written once
+    the run holds its directory's lock."""
+    from rfl.learn.provenance import atomic_write_text, provenance, with_earlier_starts
 
     if overrides is not None:
         text = OmegaConf.to_yaml(OmegaConf.create(list(overrides)))
@@ -141,7 +142,8 @@ def _write_records(run_dir: Path, cfg: DictConfig, overrides: list[str] | None) 
             hydra_cfg = OmegaConf.create({"hydra": HydraConfig.get()})
             atomic_write_text(hydra_dir / "hydra.yaml", OmegaConf.to_yaml(hydra_cfg))
     atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(cfg), indent=2))
+    record = with_earlier_starts(provenance(cfg), run_dir / "provenance.json")
+    atomic_write_text(run_dir / "provenance.json", json.dumps(record, indent=2))
 
 
 def _skip(run_dir: Path, metrics, why: str = ""):

@@ -159,6 +159,26 @@ def provenance(cfg: DictConfig) -> dict[str, Any]:
     }
 
 
+def with_earlier_starts(record: dict[str, Any], previous: Path) -> dict[str, Any]:
+    """``record`` with ``earlier_starts``: the provenance of every earlier start of the run.
+
+    ``previous`` is the run's ``provenance.json`` as an earlier start wrote it (absent for a
+    new run). A resumed run's top-level fields are its latest start's; the starts before it
+    (their commit, packages, CPU) stay listed, oldest first. An unreadable file is listed as
+    ``{"unreadable": <reason>}``.
+    """
+    if not previous.is_file():
+        return record
+    try:
+        earlier = json.loads(previous.read_text())
+        if not isinstance(earlier, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as error:
+        earlier = {"unreadable": str(error)}
+    starts = list(earlier.pop("earlier_starts", []))
+    return {**record, "earlier_starts": [*starts, earlier]}
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` so that a reader sees the old or the new file, never half."""
     tmp = path.with_name(f".{path.name}.tmp")

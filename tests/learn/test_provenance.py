@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 from omegaconf import OmegaConf
 
 from rfl.config import compose_config
 from rfl.cores import TORCH_THREADS
-from rfl.learn.provenance import NEUTRAL_ADDED_KEYS, config_hash, provenance
+from rfl.learn.provenance import (
+    NEUTRAL_ADDED_KEYS,
+    config_hash,
+    provenance,
+    with_earlier_starts,
+)
 
 
 def _without(cfg, group: str, key: str):
@@ -90,3 +97,21 @@ def test_provenance_records_the_runs_torch_threads_not_the_launchers():
     finally:
         torch.set_num_threads(launcher)
     assert record["threads"]["torch"] == TORCH_THREADS
+
+
+def test_a_resumed_run_keeps_every_earlier_start_oldest_first(tmp_path):
+    path = tmp_path / "provenance.json"
+    assert with_earlier_starts({"git_commit": "a"}, path) == {"git_commit": "a"}
+    path.write_text(json.dumps({"git_commit": "a"}))
+    second = with_earlier_starts({"git_commit": "b"}, path)
+    path.write_text(json.dumps(second))
+    third = with_earlier_starts({"git_commit": "c"}, path)
+    assert third["git_commit"] == "c"
+    assert third["earlier_starts"] == [{"git_commit": "a"}, {"git_commit": "b"}]
+
+
+def test_an_unreadable_earlier_record_is_listed_as_such(tmp_path):
+    path = tmp_path / "provenance.json"
+    path.write_text('{"git_commit": "a"')  # cut short
+    (entry,) = with_earlier_starts({"git_commit": "b"}, path)["earlier_starts"]
+    assert set(entry) == {"unreadable"}

@@ -142,6 +142,9 @@ def test_a_run_killed_after_its_first_checkpoint_resumes_to_the_same_metrics(tmp
     done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "resuming" in done.stderr
+    provenance = json.loads((killed / "provenance.json").read_text())
+    assert [start["seed"] for start in provenance["earlier_starts"]] == [0]
+    assert "earlier_starts" not in provenance["earlier_starts"][0]
     pd.testing.assert_frame_equal(_metrics(killed), _metrics(reference))
     pd.testing.assert_frame_equal(_learner(killed), _learner(reference))
     pd.testing.assert_frame_equal(
