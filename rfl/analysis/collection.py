@@ -11,6 +11,7 @@ the caller allows that kind of problem explicitly.
 from __future__ import annotations
 
 import json
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -71,7 +72,8 @@ def provenance_summary(
     provenance: Mapping[str, Mapping[str, Any]],
     issues: Sequence[Issue],
 ) -> dict[str, Any]:
-    """The content of ``results_provenance.json``: commits, versions, seeds, allowed issues."""
+    """The content of ``results_provenance.json``: commits, versions, CPUs (runs per model),
+    seeds, allowed issues."""
     run_dirs = list(dict.fromkeys(metrics["run_dir"]))
     present = [r for r in run_dirs if r in provenance]
     commits: dict[str, int] = {}
@@ -90,6 +92,7 @@ def provenance_summary(
             n: (next(iter(v)) if len(v) == 1 else sorted(v)) for n, v in sorted(versions.items())
         },
         "platforms": sorted({str(provenance[r].get("platform", "")) for r in present}),
+        "cpus": dict(Counter(str(provenance[r].get("cpu", "<not recorded>")) for r in present)),
         "seeds": {
             f"{v}/{u}": sorted(int(s) for s in g["seed"])
             for (v, u), g in runs.groupby(["variant", "uncertainty"])

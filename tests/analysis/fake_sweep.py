@@ -49,9 +49,11 @@ def write_run(
     packages: dict[str, str] | None = None,
     done: bool = True,
     n_envs: int = 2,
+    cpu: str | None = None,
 ) -> Path:
     """One run directory in the format of ``python -m rfl.run``; a finished run (``done``)
-    ends with its final evaluation, an eval row at the last episode after the periodic one."""
+    ends with its final evaluation, an eval row at the last episode after the periodic one.
+    Without ``cpu`` its provenance has no CPU, like a run made before rfl recorded it."""
     run_dir.mkdir(parents=True)
     run_id = f"{variant}-{uncertainty}-s{seed}"
     rows = []
@@ -108,6 +110,8 @@ def write_run(
         "platform": "Linux-x86_64",
         "config_hash": "0123",
     }
+    if cpu is not None:
+        provenance["cpu"] = cpu
     (run_dir / "provenance.json").write_text(json.dumps(provenance))
     (run_dir / "config.yaml").write_text(f"seed: {seed}\nvariant: {variant}\n")
     if done:

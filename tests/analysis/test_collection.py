@@ -186,6 +186,12 @@ def test_refuses_mixed_commits_naming_both(sweep: Path):
     assert got.provenance["git_commits"] == {"abc123": n_runs() - 1, "def456": 1}
 
 
+def test_runs_on_different_cpus_are_collected_and_counted_per_cpu(sweep: Path):
+    rewrite_run(sweep, "both", "effort", 2, cpu="AMD EPYC")
+    got = collect(sweep)
+    assert got.provenance["cpus"] == {"<not recorded>": n_runs() - 1, "AMD EPYC": 1}
+
+
 def test_refuses_dirty_trees_and_mixed_versions(sweep: Path):
     rewrite_run(
         sweep, "position", "hybrid", 0, dirty=True, packages={**PACKAGES, "torch": "2.12.0"}
