@@ -1,0 +1,5 @@
+- seed=9
+- uncertainty=both
+- variant=hybrid
+- experiment=fig5_contact
+- scale=quick
