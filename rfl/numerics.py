@@ -4,7 +4,7 @@ MKL (torch's BLAS), oneDNN, ATen's vectorised kernels, OpenBLAS (numpy's BLAS), 
 SIMD loops, numba and glibc's libm (``sin``, ``exp``: FMA or not) choose their code by the
 CPU they run on. The same seed on another CPU then differs in the last digits of a matrix
 product, and soon after in its contacts and outcomes. With :data:`PORTABLE_NUMERICS_ENV` set
-before Python starts, each of them runs its generic x86-64 code, so that a run does not
+before Python starts, each of them runs its generic x86-64 code, so that a run should not
 depend on the vector instructions of the CPU (MuJoCo's own code does not choose), at the
 cost of slower linear algebra. The golden smoke-run test runs this way.
 """

@@ -10,9 +10,9 @@ commit and says why::
     RFL_UPDATE_GOLDEN=1 python -m pytest tests/learn/test_golden.py
 
 The run is a child process started with :data:`rfl.numerics.PORTABLE_NUMERICS_ENV`, so that
-its tables do not depend on the CPU's BLAS and vector kernels: they are the same on every
-x86-64 machine. They do depend on the package versions, which is why ``pyproject.toml`` pins
-the physics (MuJoCo and dm-control).
+its tables do not depend on the CPU's BLAS, vector and ``libm`` kernels (masking further CPU
+features leaves them unchanged). They do depend on the package versions, which is why
+``pyproject.toml`` pins the numerical stack.
 """
 
 from __future__ import annotations

@@ -200,8 +200,8 @@ def test_pressing_shows_along_the_tcp_z_axis():
     """During the spiral search the controller presses with 8 N; in the tcp frame (z out of
     the peg's tip) the environment's force on the peg is about -8 N. Single readings
     chatter between ~0 and ~25 N (stiff contact), and one episode's mean lies anywhere in
-    -5 to -9.5 N (and its lateral force up to 12 N where the peg rubs the rim), so compare
-    the mean over the search readings of five episodes."""
+    -4.9 to -9.3 N (seeds 0-5; its lateral force up to 11.5 N where the peg rubs the rim),
+    so compare the mean over the search readings of five episodes."""
     search = []
     for seed in range(5):
         cfg = compose_config(["uncertainty=position", f"seed={seed}", "residual=none"])
