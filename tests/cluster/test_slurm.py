@@ -53,6 +53,9 @@ LAUNCHER = [
 ]
 IGNORED = ["wall_s"]  # the only column of metrics.csv that a resumed run may change
 SIGNAL_RUN_EPISODES = 320
+# The sweeps' timeouts only guard against a hang: they are sized for a slow 2-core CPU that
+# the Slurm jobs share with another test worker (pytest-xdist), where the 4-job sweep took
+# more than 600 s.
 """Training episodes of the run that the time-limit signal interrupts: it must still run
 when the signal comes, 30-60 s after its first checkpoint (192 episodes take about 70 s)."""
 
@@ -75,7 +78,7 @@ def sweep_command(sweep_dir: Path, *overrides: str) -> list[str]:
     ]
 
 
-def run_sweep(env: dict[str, str], sweep_dir: Path, *overrides: str, timeout: float = 600):
+def run_sweep(env: dict[str, str], sweep_dir: Path, *overrides: str, timeout: float = 1500):
     return subprocess.run(
         sweep_command(sweep_dir, *overrides),
         cwd=REPO,
@@ -170,7 +173,7 @@ def test_a_sweep_of_four_jobs_finishes_with_results_and_figures(slurm_cluster, b
 @slurm_test
 def test_a_relaunch_skips_the_finished_runs(slurm_cluster, baseline):
     before = sorted(p.name for p in (baseline / ".submitit").iterdir())
-    done = run_sweep(slurm_cluster, baseline, timeout=300)
+    done = run_sweep(slurm_cluster, baseline, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stderr.count("finished before (DONE); skipped") == 4, done.stderr[-3000:]
     assert "submitted" not in done.stderr
@@ -213,7 +216,7 @@ def test_scontrol_requeue_and_a_preemption_resume_and_the_sweep_ends_collected(
             "--wrap",
             "sleep 1",
         ).strip()
-        code = proc.wait(timeout=420)
+        code = proc.wait(timeout=1200)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -282,8 +285,8 @@ def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(slurm_c
         wait_for(lambda: "Requeued job" in job_log(sweep, timed_out), 90, "the signal", proc)
         # Its next attempt gets the 5 minutes back (a requeued job keeps its time limit).
         slurm(env, "scontrol", "update", f"JobId={timed_out}", "TimeLimit=5")
-        code = proc.wait(timeout=600)
-        assert reference_proc.wait(timeout=600) == 0, "the reference run failed"
+        code = proc.wait(timeout=1500)
+        assert reference_proc.wait(timeout=1500) == 0, "the reference run failed"
     finally:
         for p in (proc, reference_proc):
             if p.poll() is None:
