@@ -1,0 +1,5 @@
+- seed=9
+- uncertainty=both
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
