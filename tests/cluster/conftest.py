@@ -8,14 +8,11 @@ from __future__ import annotations
 
 import os
 import subprocess
-from collections import Counter
 from pathlib import Path
 
 import pytest
 
 SCRIPT = Path(__file__).with_name("slurm_local.sh")
-_SLURM_TESTS: Counter[str] = Counter()  # outcomes of the slurm tests, and their seconds
-_SLURM_SECONDS: list[float] = []  # their setups (the cluster's start included), calls, teardowns
 
 
 def _script(command: str, env: dict[str, str]) -> subprocess.CompletedProcess:
@@ -46,21 +43,3 @@ def slurm_cluster() -> dict[str, str]:
     finally:
         if not was_up:
             _script("stop", env)
-
-
-def pytest_runtest_logreport(report: pytest.TestReport) -> None:
-    """Count the slurm tests' outcomes and time (setup, call and teardown)."""
-    if "slurm" not in report.keywords:
-        return
-    _SLURM_SECONDS.append(report.duration)
-    if report.when == "call" or (report.when == "setup" and not report.passed):
-        _SLURM_TESTS[report.outcome] += 1
-
-
-def pytest_terminal_summary(terminalreporter) -> None:
-    """One line: how many slurm tests ran, were skipped or failed, and in how long."""
-    if _SLURM_TESTS:
-        counts = ", ".join(f"{n} {outcome}" for outcome, n in sorted(_SLURM_TESTS.items()))
-        terminalreporter.write_line(
-            f"slurm tests: {counts} in {sum(_SLURM_SECONDS):.0f} s (cluster: {SCRIPT.name})"
-        )
