@@ -53,9 +53,6 @@ LAUNCHER = [
 ]
 IGNORED = ["wall_s"]  # the only column of metrics.csv that a resumed run may change
 SIGNAL_RUN_EPISODES = 320
-# The sweeps' timeouts only guard against a hang: they are sized for a slow 2-core CPU that
-# the Slurm jobs share with another test worker (pytest-xdist), where the 4-job sweep took
-# more than 600 s.
 """Training episodes of the run that the time-limit signal interrupts: it must still run
 when the signal comes, 30-60 s after its first checkpoint (192 episodes take about 70 s)."""
 
@@ -78,6 +75,9 @@ def sweep_command(sweep_dir: Path, *overrides: str) -> list[str]:
     ]
 
 
+# The sweeps' timeouts only guard against a hang: they are sized for a slow 2-core CPU that
+# the Slurm jobs share with another test worker (pytest-xdist), where the 4-job sweep took
+# more than 600 s.
 def run_sweep(env: dict[str, str], sweep_dir: Path, *overrides: str, timeout: float = 1500):
     return subprocess.run(
         sweep_command(sweep_dir, *overrides),
