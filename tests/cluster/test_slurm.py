@@ -2,9 +2,10 @@
 
 The ``slurm`` tests run ``python -m rfl.run -m experiment=fig5_contact scale=smoke ...``
 against the cluster of ``tests/cluster/slurm_local.sh`` (2 CPUs, one job per CPU): a sweep of
-4 jobs, its relaunch, a ``scontrol requeue`` and a preemption (no user signal) of running
-jobs, a time limit with ``--signal``, a crashing job. The interrupted runs are compared with
-the uninterrupted ones of the 4-job sweep: the same config and seed, so the same metrics.
+2 jobs, its relaunch, a ``scontrol requeue`` and a preemption (no user signal) of running
+jobs, a time limit with ``--signal``, a crashing job. The requeued and preempted runs are
+compared with the uninterrupted ones of the 2-job sweep: the same config and seed, so the
+same metrics.
 The other tests unit-test the reading of Slurm's states.
 """
 
@@ -76,8 +77,8 @@ def sweep_command(sweep_dir: Path, *overrides: str) -> list[str]:
 
 
 # The sweeps' timeouts only guard against a hang: they are sized for a slow 2-core CPU that
-# the Slurm jobs share with another test worker (pytest-xdist), where the 4-job sweep took
-# more than 600 s.
+# the Slurm jobs share with another test worker (pytest-xdist), where a 4-job sweep (2 waves)
+# took more than 600 s.
 def run_sweep(env: dict[str, str], sweep_dir: Path, *overrides: str, timeout: float = 1500):
     return subprocess.run(
         sweep_command(sweep_dir, *overrides),
@@ -145,17 +146,18 @@ def wait_for(predicate, seconds: float, what: str, proc: subprocess.Popen) -> No
 
 @pytest.fixture(scope="module")
 def baseline(slurm_cluster, tmp_path_factory) -> Path:
-    """A sweep of 4 jobs (2 seeds x hybrid, hybrid_fixed), none interrupted."""
+    """A sweep of 2 jobs (seed 0 x hybrid, hybrid_fixed), none interrupted: the references
+    of the requeue and preemption test, which interrupts the same two runs."""
     sweep = tmp_path_factory.mktemp("baseline") / "sweep"
     start = time.monotonic()
-    done = run_sweep(slurm_cluster, sweep)
-    print(f"4-job sweep: {time.monotonic() - start:.0f} s", file=sys.stderr)
+    done = run_sweep(slurm_cluster, sweep, "seed=0")
+    print(f"2-job sweep: {time.monotonic() - start:.0f} s", file=sys.stderr)
     assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
     return sweep
 
 
 @slurm_test
-def test_a_sweep_of_four_jobs_finishes_with_results_and_figures(slurm_cluster, baseline):
+def test_a_sweep_of_two_jobs_finishes_with_results_and_figures(slurm_cluster, baseline):
     job = array_id(baseline)
     states = [
         line.split("|")
@@ -163,9 +165,9 @@ def test_a_sweep_of_four_jobs_finishes_with_results_and_figures(slurm_cluster, b
             slurm_cluster, "sacct", "-X", "-n", "-P", "-o", "JobID,State", "-j", job
         ).splitlines()
     ]
-    assert sorted(states) == [[f"{job}_{i}", "COMPLETED"] for i in range(4)], states
+    assert sorted(states) == [[f"{job}_{i}", "COMPLETED"] for i in range(2)], states
     table = pd.read_csv(baseline / "results.csv")
-    assert table["run_id"].nunique() == 4
+    assert table["run_id"].nunique() == 2
     assert (baseline / "figures" / "fig5.png").is_file()
     assert "failed jobs: none" in (baseline / SUMMARY).read_text()
 
@@ -173,9 +175,9 @@ def test_a_sweep_of_four_jobs_finishes_with_results_and_figures(slurm_cluster, b
 @slurm_test
 def test_a_relaunch_skips_the_finished_runs(slurm_cluster, baseline):
     before = sorted(p.name for p in (baseline / ".submitit").iterdir())
-    done = run_sweep(slurm_cluster, baseline, timeout=600)
+    done = run_sweep(slurm_cluster, baseline, "seed=0", timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stderr.count("finished before (DONE); skipped") == 4, done.stderr[-3000:]
+    assert done.stderr.count("finished before (DONE); skipped") == 2, done.stderr[-3000:]
     assert "submitted" not in done.stderr
     assert sorted(p.name for p in (baseline / ".submitit").iterdir()) == before
 
@@ -283,8 +285,10 @@ def test_a_time_limit_with_signal_requeues_and_resumes_and_a_crash_fails(slurm_c
         minutes = run_seconds(env, timed_out) // 60 + 2
         slurm(env, "scontrol", "update", f"JobId={timed_out}", f"TimeLimit={minutes}")
         wait_for(lambda: "Requeued job" in job_log(sweep, timed_out), 90, "the signal", proc)
-        # Its next attempt gets the 5 minutes back (a requeued job keeps its time limit).
-        slurm(env, "scontrol", "update", f"JobId={timed_out}", "TimeLimit=5")
+        # Its next attempt gets 15 minutes (a requeued job keeps its time limit): with 5, on
+        # a CPU shared with two more jobs, every attempt timed out in turn until submitit
+        # stopped requeueing (max_num_timeout) and the job FAILED.
+        slurm(env, "scontrol", "update", f"JobId={timed_out}", "TimeLimit=15")
         code = proc.wait(timeout=1500)
         assert reference_proc.wait(timeout=1500) == 0, "the reference run failed"
     finally:
