@@ -4,7 +4,8 @@ For Fig. 3 and Fig. 5 sweeps (F1-F5): per finding, the seeds both variants have,
 variant's mean score, the per-seed paired differences (better - worse) of the mean success
 over the last fifth of training (``late``) and of the final policy (``final``), the mean
 difference with its 95 % bootstrap interval over seeds, and the verdict (reproduced, not
-reproduced, inconclusive) read from the ``late`` interval. For the Fig. 7 protocol sweep
+reproduced, inconclusive) read from the ``late`` interval; then one line per finding with
+its comparisons' verdicts combined (F1 and F4 hold several). For the Fig. 7 protocol sweep
 (``--protocol``, F6): each seed's final trials and all seeds pooled, with Clopper-Pearson
 95 % intervals, against the paper's 0.92. Definitions: :mod:`rfl.analysis.findings`.
 
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from rfl.analysis.findings import findings_table, protocol_table
+from rfl.analysis.findings import findings_table, overall_verdicts, protocol_table
 
 
 def _markdown(table: pd.DataFrame, protocol: bool) -> str:
@@ -50,6 +51,19 @@ def _markdown(table: pd.DataFrame, protocol: bool) -> str:
             f"{r.diff_final} | "
             f"{r.mean_diff_final:+.3f} [{r.ci_low_final:+.3f}, {r.ci_high_final:+.3f}] | "
             f"{r.verdict} |"
+        )
+    return "\n".join(lines)
+
+
+def _overall_markdown(overall: pd.DataFrame) -> str:
+    lines = [
+        "| finding | comparisons | reproduced | not reproduced | inconclusive | overall |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in overall.to_dict("records"):
+        lines.append(
+            f"| {r['finding']} | {r['comparisons']} | {r['reproduced']} | "
+            f"{r['not reproduced']} | {r['inconclusive']} | {r['overall']} |"
         )
     return "\n".join(lines)
 
@@ -83,6 +97,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     print(_markdown(table, args.protocol))
+    if not args.protocol:
+        print("\n" + _overall_markdown(overall_verdicts(table)))
     if args.out:
         table.to_csv(args.out, index=False, float_format="%.6g")
         print(f"wrote {args.out}", file=sys.stderr)

@@ -14,7 +14,8 @@ The mean paired difference gets a 95 % percentile bootstrap interval over seeds
 with replacement). The verdict reads the ``late`` interval (more evaluation episodes than
 the final point): above 0, *reproduced*; below 0, *not reproduced* (the opposite
 ordering); otherwise *inconclusive*; with fewer than :data:`MIN_SEEDS` paired seeds, no
-verdict. The ``final`` interval is reported beside it.
+verdict. The ``final`` interval is reported beside it. A finding with several comparisons
+(F1, F4) is read as a whole by :func:`overall_verdicts`.
 
 Fig. 7's finding (F6) is one success rate against the paper's: :func:`clopper_pearson`.
 """
@@ -182,6 +183,39 @@ def findings_table(results: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     scores = run_scores(results)
     rows = [compare(scores, finding, seed) for finding in FINDINGS]
     return pd.DataFrame([r for r in rows if r is not None])
+
+
+def overall_verdicts(table: pd.DataFrame) -> pd.DataFrame:
+    """One row per finding of :func:`findings_table`: its comparisons' verdicts combined.
+
+    A finding holds every comparison :data:`FINDINGS` lists under its key (F1 four, F4 five).
+    Its overall verdict: *reproduced* where every comparison is, *not reproduced* where any
+    is, else *inconclusive*; *incomplete* while a comparison is missing or has too few seeds.
+    """
+    rows = []
+    for key in dict.fromkeys(f.key for f in FINDINGS):
+        expected = sum(f.key == key for f in FINDINGS)
+        verdicts = table.loc[table["finding"] == key, "verdict"].tolist() if len(table) else []
+        if not verdicts:
+            continue
+        read = [v for v in verdicts if v in ("reproduced", "not reproduced", "inconclusive")]
+        if len(read) < expected:
+            overall = f"incomplete ({len(read)} of {expected} comparisons read)"
+        elif all(v == "reproduced" for v in read):
+            overall = "reproduced"
+        elif "not reproduced" in read:
+            overall = "not reproduced"
+        else:
+            overall = "inconclusive"
+        rows.append(
+            {
+                "finding": key,
+                "comparisons": expected,
+                **{v: read.count(v) for v in ("reproduced", "not reproduced", "inconclusive")},
+                "overall": overall,
+            }
+        )
+    return pd.DataFrame(rows)
 
 
 def _binomial_cdf(k: int, n: int, p: float) -> float:

@@ -9,6 +9,7 @@ from rfl.analysis.findings import (
     FINDINGS,
     clopper_pearson,
     findings_table,
+    overall_verdicts,
     protocol_table,
     run_scores,
 )
@@ -88,5 +89,29 @@ def test_cli_prints_the_table_and_refuses_a_missing_file(tmp_path, capsys):
     assert main([str(path), "--out", str(tmp_path / "f.csv")]) == 0
     out = capsys.readouterr().out
     assert "| F4 | both | hybrid - effort | 5 (0 1 2 3 4) |" in out and "reproduced" in out
+    assert "| F4 | 5 | 1 | 0 | 0 | incomplete (1 of 5 comparisons read) |" in out
     assert pd.read_csv(tmp_path / "f.csv")["verdict"].tolist() == ["reproduced"]
     assert main([str(tmp_path / "absent.csv")]) == 2
+
+
+def _table(key: str, verdicts: list[str]) -> pd.DataFrame:
+    return pd.DataFrame({"finding": [key] * len(verdicts), "verdict": verdicts})
+
+
+@pytest.mark.parametrize(
+    ("verdicts", "expected"),
+    [
+        (["reproduced"] * 5, "reproduced"),
+        (["reproduced"] * 4 + ["inconclusive"], "inconclusive"),
+        (["reproduced"] * 3 + ["inconclusive", "not reproduced"], "not reproduced"),
+        (["reproduced"] * 4 + ["too few seeds (< 5)"], "incomplete (4 of 5 comparisons read)"),
+        (["reproduced"] * 4, "incomplete (4 of 5 comparisons read)"),
+    ],
+)
+def test_a_finding_of_several_comparisons_is_read_as_a_whole(verdicts, expected):
+    overall = overall_verdicts(pd.concat([_table("F4", verdicts), _table("F2", ["inconclusive"])]))
+    rows = overall.set_index("finding")
+    assert rows.loc["F4", "overall"] == expected and rows.loc["F4", "comparisons"] == 5
+    assert rows.loc["F4", "reproduced"] == verdicts.count("reproduced")
+    assert rows.loc["F2", "overall"] == "inconclusive" and rows.loc["F2", "comparisons"] == 1
+    assert list(overall["finding"]) == ["F2", "F4"]  # FINDINGS' order; F1, F3, F5 absent
