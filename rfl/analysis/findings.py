@@ -37,6 +37,8 @@ LATE_FRACTION = 0.2
 """The ``late`` score averages the evaluation points of this last fraction of training."""
 N_BOOTSTRAP = 10_000
 CONFIDENCE = 0.95
+VERDICTS = ("reproduced", "not reproduced", "inconclusive")
+"""The readings of a comparison with enough seeds (:func:`verdict`)."""
 
 
 @dataclass(frozen=True)
@@ -129,11 +131,12 @@ def run_scores(results: pd.DataFrame) -> pd.DataFrame:
 
 def verdict(lower: float, upper: float) -> str:
     """The reading of a difference's interval (module docstring)."""
+    reproduced, not_reproduced, inconclusive = VERDICTS
     if lower > 0.0:
-        return "reproduced"
+        return reproduced
     if upper < 0.0:
-        return "not reproduced"
-    return "inconclusive"
+        return not_reproduced
+    return inconclusive
 
 
 def compare(scores: pd.DataFrame, finding: Finding, seed: int = 0) -> dict[str, object] | None:
@@ -198,7 +201,7 @@ def overall_verdicts(table: pd.DataFrame) -> pd.DataFrame:
         verdicts = table.loc[table["finding"] == key, "verdict"].tolist() if len(table) else []
         if not verdicts:
             continue
-        read = [v for v in verdicts if v in ("reproduced", "not reproduced", "inconclusive")]
+        read = [v for v in verdicts if v in VERDICTS]
         if len(read) < expected:
             overall = f"incomplete ({len(read)} of {expected} comparisons read)"
         elif all(v == "reproduced" for v in read):
@@ -211,7 +214,7 @@ def overall_verdicts(table: pd.DataFrame) -> pd.DataFrame:
             {
                 "finding": key,
                 "comparisons": expected,
-                **{v: read.count(v) for v in ("reproduced", "not reproduced", "inconclusive")},
+                **{v: read.count(v) for v in VERDICTS},
                 "overall": overall,
             }
         )
