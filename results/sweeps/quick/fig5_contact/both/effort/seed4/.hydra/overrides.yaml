@@ -1,0 +1,5 @@
+- seed=4
+- uncertainty=both
+- variant=effort
+- experiment=fig5_contact
+- scale=quick
