@@ -1,0 +1,5 @@
+- seed=4
+- uncertainty=both
+- variant=pose_feedback
+- experiment=fig5_contact
+- scale=quick
