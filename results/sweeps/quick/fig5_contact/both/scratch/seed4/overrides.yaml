@@ -1,0 +1,5 @@
+- seed=4
+- uncertainty=both
+- variant=scratch
+- experiment=fig5_contact
+- scale=quick
