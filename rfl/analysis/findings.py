@@ -195,6 +195,7 @@ def overall_verdicts(table: pd.DataFrame) -> pd.DataFrame:
     Its overall verdict: *reproduced* where every comparison is, *not reproduced* where any
     is, else *inconclusive*; *incomplete* while a comparison is missing or has too few seeds.
     """
+    reproduced, not_reproduced, inconclusive = VERDICTS
     rows = []
     for key in dict.fromkeys(f.key for f in FINDINGS):
         expected = sum(f.key == key for f in FINDINGS)
@@ -204,12 +205,12 @@ def overall_verdicts(table: pd.DataFrame) -> pd.DataFrame:
         read = [v for v in verdicts if v in VERDICTS]
         if len(read) < expected:
             overall = f"incomplete ({len(read)} of {expected} comparisons read)"
-        elif all(v == "reproduced" for v in read):
-            overall = "reproduced"
-        elif "not reproduced" in read:
-            overall = "not reproduced"
+        elif all(v == reproduced for v in read):
+            overall = reproduced
+        elif not_reproduced in read:
+            overall = not_reproduced
         else:
-            overall = "inconclusive"
+            overall = inconclusive
         rows.append(
             {
                 "finding": key,
