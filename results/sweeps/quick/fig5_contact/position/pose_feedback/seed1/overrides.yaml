@@ -1,0 +1,5 @@
+- seed=1
+- uncertainty=position
+- variant=pose_feedback
+- experiment=fig5_contact
+- scale=quick
