@@ -1,0 +1,5 @@
+- seed=2
+- uncertainty=orientation
+- variant=pose_feedback
+- experiment=fig5_contact
+- scale=quick
