@@ -1,0 +1,5 @@
+- seed=2
+- uncertainty=orientation
+- variant=scratch
+- experiment=fig5_contact
+- scale=quick
