@@ -1,0 +1,5 @@
+- seed=3
+- uncertainty=position
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
