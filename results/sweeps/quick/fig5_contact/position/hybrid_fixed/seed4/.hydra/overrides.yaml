@@ -1,0 +1,5 @@
+- seed=4
+- uncertainty=position
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
