@@ -1,0 +1,5 @@
+- seed=4
+- uncertainty=orientation
+- variant=scratch
+- experiment=fig5_contact
+- scale=quick
