@@ -7,4 +7,4 @@ defaults:
 residual:
   states: [move_to_preinsert]   # paper §V-B: the vision policy acts in this state only
 variant:
-  name: joint_feedback
+  name: joint_feedback_preinsert

@@ -10,6 +10,8 @@ import pandas as pd
 import pytest
 from matplotlib.image import imread
 
+from rfl.analysis.figures import VARIANT_NAMES, VARIANT_STYLES
+from rfl.analysis.findings import FINDINGS
 from rfl.config import CONF_DIR, compose_config
 
 REPO = Path(__file__).resolve().parents[2]
@@ -26,6 +28,20 @@ def test_every_preset_composes_at_every_scale_with_its_sweep(preset, scale):
     if cfg.experiment.train:
         sweep = cfg.experiment.sweeps[scale]
         assert "seed" in sweep, f"{preset} at {scale} sweeps no seeds"
+
+
+@pytest.mark.parametrize("variant", sorted(p.stem for p in (CONF_DIR / "variant").glob("*.yaml")))
+def test_every_variant_is_named_as_its_file(variant):
+    # The run folder, the results tables, the figures' legends and the findings key on it.
+    assert compose_config([f"variant={variant}"]).variant.name == variant
+
+
+def test_every_compared_or_labelled_variant_is_a_variant_config():
+    variants = {p.stem for p in (CONF_DIR / "variant").glob("*.yaml")}
+    compared = {name for f in FINDINGS for name in (f.better, f.worse)}
+    assert compared <= variants, compared - variants
+    named = set(VARIANT_NAMES) | set(VARIANT_STYLES)
+    assert named <= variants, named - variants
 
 
 def test_the_presets_set_what_the_paper_describes():
