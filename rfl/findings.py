@@ -17,6 +17,7 @@ Exit status: 0 written, 2 a missing or unreadable table, or no finding it can co
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,13 +47,21 @@ def _markdown(table: pd.DataFrame, protocol: bool) -> str:
         lines.append(
             f"| {r.finding} | {r.uncertainty} | {r.better} - {r.worse} | "
             f"{r.seeds} ({r.seed_list}) | "
-            f"{r.better_late:.2f} vs {r.worse_late:.2f} | {r.diff_late} | "
-            f"{r.mean_diff_late:+.3f} [{r.ci_low_late:+.3f}, {r.ci_high_late:+.3f}] | "
-            f"{r.diff_final} | "
-            f"{r.mean_diff_final:+.3f} [{r.ci_low_final:+.3f}, {r.ci_high_final:+.3f}] | "
+            f"{_means(r.better_late, r.worse_late)} | {r.diff_late or '-'} | "
+            f"{_interval(r.mean_diff_late, r.ci_low_late, r.ci_high_late)} | "
+            f"{r.diff_final or '-'} | "
+            f"{_interval(r.mean_diff_final, r.ci_low_final, r.ci_high_final)} | "
             f"{r.verdict} |"
         )
     return "\n".join(lines)
+
+
+def _means(better: float, worse: float) -> str:
+    return "-" if math.isnan(better) else f"{better:.2f} vs {worse:.2f}"
+
+
+def _interval(point: float, low: float, high: float) -> str:
+    return "-" if math.isnan(point) else f"{point:+.3f} [{low:+.3f}, {high:+.3f}]"
 
 
 def _overall_markdown(overall: pd.DataFrame) -> str:

@@ -162,22 +162,33 @@ def compare(scores: pd.DataFrame, finding: Finding, seed: int = 0) -> dict[str, 
         "seed_list": " ".join(str(int(s)) for s in seeds),
     }
     rng = np.random.default_rng(seed)
+    paired: dict[str, int] = {}
     for score in ("late", "final"):
-        diff = a.loc[seeds, score].to_numpy() - b.loc[seeds, score].to_numpy()
-        row[f"better_{score}"] = float(a.loc[seeds, score].mean())
-        row[f"worse_{score}"] = float(b.loc[seeds, score].mean())
-        row[f"diff_{score}"] = ", ".join(f"{d:+.2f}" for d in diff)
-        ci = stratified_bootstrap_ci(
-            diff, mean_per_condition, rng=rng, n_bootstrap=N_BOOTSTRAP, confidence=CONFIDENCE
+        # A run too short for a periodic point in its last fifth has no late score (NaN).
+        both = np.isfinite(a.loc[seeds, score].to_numpy()) & np.isfinite(
+            b.loc[seeds, score].to_numpy()
         )
-        row[f"mean_diff_{score}"] = float(ci.point)
-        row[f"ci_low_{score}"] = float(ci.lower)
-        row[f"ci_high_{score}"] = float(ci.upper)
-    row["verdict"] = (
-        verdict(float(row["ci_low_late"]), float(row["ci_high_late"]))
-        if len(seeds) >= MIN_SEEDS
-        else f"too few seeds (< {MIN_SEEDS})"
-    )
+        kept = [s for s, ok in zip(seeds, both, strict=True) if ok]
+        paired[score] = len(kept)
+        diff = a.loc[kept, score].to_numpy() - b.loc[kept, score].to_numpy()
+        row[f"better_{score}"] = float(a.loc[kept, score].mean()) if kept else math.nan
+        row[f"worse_{score}"] = float(b.loc[kept, score].mean()) if kept else math.nan
+        row[f"diff_{score}"] = ", ".join(f"{d:+.2f}" for d in diff)
+        for key in ("mean_diff", "ci_low", "ci_high"):
+            row[f"{key}_{score}"] = math.nan
+        if kept:
+            ci = stratified_bootstrap_ci(
+                diff, mean_per_condition, rng=rng, n_bootstrap=N_BOOTSTRAP, confidence=CONFIDENCE
+            )
+            row[f"mean_diff_{score}"] = float(ci.point)
+            row[f"ci_low_{score}"] = float(ci.lower)
+            row[f"ci_high_{score}"] = float(ci.upper)
+    if paired["late"] == 0:
+        row["verdict"] = "no late points (training too short for its last fifth)"
+    elif paired["late"] < MIN_SEEDS:
+        row["verdict"] = f"too few seeds (< {MIN_SEEDS})"
+    else:
+        row["verdict"] = verdict(float(row["ci_low_late"]), float(row["ci_high_late"]))
     return row
 
 

@@ -64,6 +64,18 @@ def test_only_findings_with_both_variants_are_compared():
     assert {f.key for f in FINDINGS} == {"F1", "F2", "F3", "F4", "F5"}
 
 
+def test_runs_without_a_late_point_are_read_on_their_final_point_only():
+    # Points at episodes 0 and 100, the final one at 200: none in the last fifth (>= 160).
+    rows = []
+    for seed in range(5):
+        rows += _run("hybrid", "both", seed, [0.0, 0.1], 0.6)
+        rows += _run("effort", "both", seed, [0.0, 0.1], 0.4)
+    row = findings_table(pd.DataFrame(rows)).iloc[0]
+    assert row["verdict"].startswith("no late points") and row["seeds"] == 5
+    assert pd.isna(row["mean_diff_late"]) and row["diff_late"] == ""
+    assert row["mean_diff_final"] == pytest.approx(0.2)
+
+
 def test_clopper_pearson_matches_the_beta_quantiles():
     # scipy.stats.beta.ppf(0.025, 23, 3), beta.ppf(0.975, 24, 2)
     assert clopper_pearson(23, 25) == pytest.approx((0.7396941578947858, 0.9901604099812025))
