@@ -1,0 +1,5 @@
+- seed=4
+- uncertainty=orientation
+- variant=hybrid_fixed
+- experiment=fig5_contact
+- scale=quick
