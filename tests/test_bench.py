@@ -146,3 +146,32 @@ def test_the_replay_reference_ends_in_the_episodes_own_state():
     states, _ = rollout.rollout(model, mujoco.MjData(model), initial[None], control[None])
     assert control.shape == (states.shape[1], 7) and episode_s > 0
     np.testing.assert_array_equal(states[0, -1], final)
+
+
+class _RowMixingModel:
+    """A stand-in for ``model.step`` whose rows depend on the other rows (a batch mean)."""
+
+    def initial_state(self, batch: int):
+        import torch
+
+        return (torch.zeros(batch, 2), torch.zeros(batch, 2))
+
+    def step(self, obs, state):
+        h = obs[:, :2] + state[0] + obs[:, :2].mean(dim=0, keepdim=True)
+        return h, h, h[:, 0], (h, state[1])
+
+
+def test_batch_rows_identical_detects_rows_that_depend_on_each_other():
+    import torch
+
+    from rfl.benchmarks.policy_step import _batch_rows_identical
+    from rfl.config import compose_config
+    from rfl.learn.models import make_model
+
+    obs = torch.randn(5, 3, 4, generator=torch.Generator().manual_seed(0))
+    assert not _batch_rows_identical(_RowMixingModel(), obs)
+    assert _batch_rows_identical(_RowMixingModel(), obs[:, :1])  # a batch of one
+    cfg = compose_config([])
+    model = make_model(cfg, len(cfg.residual.scale)).eval()
+    one = torch.randn(5, 1, model.obs_dim, generator=torch.Generator().manual_seed(1))
+    assert _batch_rows_identical(model, one)

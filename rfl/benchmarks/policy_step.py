@@ -15,7 +15,13 @@ step and returns an exploratory action, its log-probability, the value and the n
 - ``policy_step_us_lstm_module``: the same with TorchRL's own ``LSTMModule`` as the
   recurrence (a batch-first ``nn.LSTM`` sharing the model's LSTM parameters), as a TorchRL
   user would compose it;
-- ``policy_step_torchrl_ratio``, ``policy_step_lstm_module_ratio``: each over the plain path.
+- ``policy_step_torchrl_ratio``, ``policy_step_lstm_module_ratio``: each over the plain path;
+- ``policy_step_us_plain_batch4``: the plain path on the observations of 4 environments at
+  once (batch 4), the one forward a worker with several environments would make;
+  ``policy_step_batch4_per_env_ratio``: its cost per environment over the batch-1 step;
+  ``policy_step_batch4_bit_identical``: 1 where every row of the batch-4 outputs (mean,
+  value, state) equals the batch-1 step on that row's observations bit for bit, else 0
+  (whether such a worker could keep a run's results exactly).
 
 Before timing, all three paths give the model's mean action and value on the same
 observations (the deterministic actions to 1e-6; a check, not a figure). Timings are the
@@ -43,6 +49,8 @@ STEPS = 500
 """Policy steps per timed run."""
 REPEATS = 15
 """Timed runs per path (the best is kept: the least disturbed by other processes)."""
+BATCH = 4
+"""Environments in the batched plain step (``policy_step_us_plain_batch4``)."""
 
 
 def _lstm_module_policy(model, operator) -> TensorDictSequential:
@@ -106,6 +114,17 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
             log_prob(mean, log_std, action)
         return value
 
+    obs4 = torch.randn(STEPS, BATCH, model.obs_dim, generator=torch.Generator().manual_seed(2))
+
+    def plain_batch() -> Tensor:
+        noise = HeldNoise(BATCH, torch.Generator().manual_seed(1))
+        state = model.initial_state(BATCH)
+        for t in range(STEPS):
+            mean, log_std, value, state = model.step(obs4[t], state)
+            action = noise.sample(mean, log_std)
+            log_prob(mean, log_std, action)
+        return value
+
     def modules(policy, shape: tuple[int, ...]) -> Callable[[], Tensor]:
         def run() -> Tensor:
             state = {key: torch.zeros(shape) for key in RECURRENT_STATE_KEYS}
@@ -124,12 +143,14 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
 
     paths = {
         "plain": plain,
+        "plain_batch": plain_batch,
         "torchrl": modules(operator, (1, model.lstm_hidden)),
         "lstm_module": modules(lstm_policy, lstm_shape),
     }
     try:
         with torch.no_grad():
             _check_same_outputs(model, operator, lstm_policy, obs[:20], lstm_shape)
+            identical = _batch_rows_identical(model, obs4[:50])
             with set_exploration_type(ExplorationType.RANDOM):
                 best = {name: float("inf") for name in paths}
                 for run in paths.values():  # warm-up
@@ -148,7 +169,28 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
         "policy_step_us_lstm_module": us["lstm_module"],
         "policy_step_torchrl_ratio": us["torchrl"] / us["plain"],
         "policy_step_lstm_module_ratio": us["lstm_module"] / us["plain"],
+        "policy_step_us_plain_batch4": us["plain_batch"],
+        "policy_step_batch4_per_env_ratio": us["plain_batch"] / BATCH / us["plain"],
+        "policy_step_batch4_bit_identical": float(identical),
     }
+
+
+def _batch_rows_identical(model, obs: Tensor) -> bool:
+    """Whether ``model.step`` on obs (T, B, D) gives, in every row, the batch-1 outputs of
+    that row's observations bit for bit (mean, value and state, over T steps)."""
+    batch = obs.shape[1]
+    state = model.initial_state(batch)
+    rows = [model.initial_state(1) for _ in range(batch)]
+    for t in range(obs.shape[0]):
+        mean, _, value, state = model.step(obs[t], state)
+        for b in range(batch):
+            mean_b, _, value_b, rows[b] = model.step(obs[t, b : b + 1], rows[b])
+            same = torch.equal(mean[b : b + 1], mean_b) and torch.equal(value[b : b + 1], value_b)
+            if not same or not all(
+                torch.equal(s[b : b + 1], r) for s, r in zip(state, rows[b], strict=True)
+            ):
+                return False
+    return True
 
 
 def _check_same_outputs(model, operator, lstm_policy, obs: Tensor, lstm_shape) -> None:
