@@ -27,6 +27,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -229,7 +230,45 @@ class RflSlurmLauncher(FailingJobsMixin, SlurmLauncher):
 
 
 class RflSubmititLocalLauncher(FailingJobsMixin, LocalLauncher):
-    """submitit's local executor (processes on this machine): see the module doc."""
+    """submitit's local executor (processes on this machine): see the module doc.
+
+    On a preemption signal submitit's handler calls :meth:`checkpoint`, writes the requeue
+    and raises ``SystemExit(144)`` in the main thread, wherever it is; the local executor
+    starts the job again when the process exits with 144. Slurm kills a job it requeues;
+    here nothing does, so :meth:`checkpoint` also arms :func:`exit_after`: a job still
+    running :data:`REQUEUE_EXIT_GRACE_S` later (the ``SystemExit`` was lost in the code it
+    interrupted) exits with 144 then. The run's checkpoint and tables are written
+    atomically, so the next attempt resumes from the last checkpoint either way.
+    """
+
+    def checkpoint(self, *args: Any, **kwargs: Any) -> Any:
+        from submitit.local.local import LOCAL_REQUEUE_RETURN_CODE
+
+        exit_after(REQUEUE_EXIT_GRACE_S, LOCAL_REQUEUE_RETURN_CODE)
+        return super().checkpoint(*args, **kwargs)
+
+
+REQUEUE_EXIT_GRACE_S = 60.0
+"""How long a locally requeued job may take to exit by itself (its episode workers finish
+their episodes first: up to 5 s each), in s."""
+
+
+def exit_after(delay_s: float, code: int) -> threading.Timer:
+    """End this process with ``code`` in ``delay_s`` seconds unless it has ended by then
+    (a daemon timer: a normal exit is not delayed)."""
+
+    def stop() -> None:
+        print(
+            f"[sweep] the job had not exited {delay_s:.0f} s after its requeue: exiting now",
+            file=sys.stderr,
+            flush=True,
+        )
+        os._exit(code)
+
+    timer = threading.Timer(delay_s, stop)
+    timer.daemon = True
+    timer.start()
+    return timer
 
 
 # ---- Slurm's job states ------------------------------------------------------------------

@@ -19,7 +19,9 @@ import pytest
 import submitit
 from hydra.core.utils import JobReturn, JobStatus
 from hydra_plugins.hydra_submitit_launcher.submitit_launcher import BaseSubmititLauncher
+from submitit.local.local import LOCAL_REQUEUE_RETURN_CODE
 
+from rfl.sweep import slurm
 from rfl.sweep.jobs import SUMMARY
 from rfl.sweep.slurm import RflSlurmLauncher, RflSubmititLocalLauncher
 from tests.sweep.test_local_launcher import FIXED_SUBDIR, REPO, TINY, failed_labels
@@ -146,12 +148,41 @@ ARGS = (["seed=3"], "hydra.sweep.dir", 3, "job_id_for_3", {})
 
 
 @pytest.mark.parametrize("cls", [RflSubmititLocalLauncher, RflSlurmLauncher])
-def test_checkpoint_requeues_the_same_job_with_the_same_arguments(cls):
+def test_checkpoint_requeues_the_same_job_with_the_same_arguments(cls, monkeypatch):
+    armed = []
+    monkeypatch.setattr(slurm, "exit_after", lambda delay, code: armed.append((delay, code)))
     launcher = _launcher(cls)
     delayed = launcher.checkpoint(*ARGS)
     assert isinstance(delayed, submitit.helpers.DelayedSubmission)
     assert delayed.function is launcher
     assert delayed.args == ARGS and delayed.kwargs == {}
+    # Only the local executor needs the fallback exit (Slurm kills a job it requeues).
+    local = cls is RflSubmititLocalLauncher
+    assert armed == ([(slurm.REQUEUE_EXIT_GRACE_S, LOCAL_REQUEUE_RETURN_CODE)] if local else [])
+
+
+EXIT_AFTER_CHILD = """
+import sys, time
+from rfl.sweep.slurm import exit_after
+exit_after(0.5, 144)
+if sys.argv[1] == "swallow":  # code that loses the SystemExit of submitit's handler
+    for _ in range(100):
+        try:
+            time.sleep(0.1)
+        except BaseException:
+            pass
+"""
+
+
+@pytest.mark.parametrize(("mode", "code"), [("swallow", 144), ("exit", 0)])
+def test_exit_after_ends_a_process_that_did_not_exit_and_does_not_delay_one_that_does(mode, code):
+    start = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-c", EXIT_AFTER_CHILD, mode], cwd=REPO, capture_output=True, text=True
+    )
+    assert done.returncode == code, done.stderr[-2000:]
+    assert ("exiting now" in done.stderr) == (mode == "swallow")
+    assert time.monotonic() - start < 8.0  # not the 10 s of the swallowing loop
 
 
 @pytest.mark.parametrize("cls", [RflSubmititLocalLauncher, RflSlurmLauncher])
