@@ -237,8 +237,10 @@ class RflSubmititLocalLauncher(FailingJobsMixin, LocalLauncher):
     starts the job again when the process exits with 144. Slurm kills a job it requeues;
     here nothing does, so :meth:`checkpoint` also arms :func:`exit_after`: a job still
     running :data:`REQUEUE_EXIT_GRACE_S` later (the ``SystemExit`` was lost in the code it
-    interrupted) exits with 144 then. The run's checkpoint and tables are written
-    atomically, so the next attempt resumes from the last checkpoint either way.
+    interrupted, or its episode workers are still finishing their episodes) exits with 144
+    then, without waiting for them (they end themselves when their pipe closes). The run's
+    checkpoint and tables are written atomically, so the next attempt resumes from the last
+    checkpoint either way.
     """
 
     def checkpoint(self, *args: Any, **kwargs: Any) -> Any:
@@ -248,9 +250,8 @@ class RflSubmititLocalLauncher(FailingJobsMixin, LocalLauncher):
         return super().checkpoint(*args, **kwargs)
 
 
-REQUEUE_EXIT_GRACE_S = 60.0
-"""How long a locally requeued job may take to exit by itself (its episode workers finish
-their episodes first: up to 5 s each), in s."""
+REQUEUE_EXIT_GRACE_S = 5.0
+"""How long a locally requeued job may take to exit by itself, in s."""
 
 
 def exit_after(delay_s: float, code: int) -> threading.Timer:

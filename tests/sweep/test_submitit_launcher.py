@@ -91,15 +91,34 @@ def _task_pids(sweep_dir: Path) -> list[int]:
     return pids
 
 
+LOSE_THE_EXIT = """
+# The SystemExit of submitit's requeue lost in the code it interrupted (seen once in CI).
+import submitit.core.job_environment as job_environment
+import submitit.local.local as local
+
+local.LocalJobEnvironment._requeue = lambda self, countdown: None
+job_environment.SignalHandler._exit = lambda self: None
+"""
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the task process in /proc")
-def test_a_preempted_job_is_requeued_and_resumes_from_its_checkpoint(tmp_path):
+@pytest.mark.parametrize("exit_lost", [False, True], ids=["exits", "exit_lost"])
+def test_a_preempted_job_is_requeued_and_resumes_from_its_checkpoint(tmp_path, exit_lost):
     sweep = tmp_path / "sweep"
     run = sweep / "fixed" / "seed0"
+    env = dict(os.environ)
+    if exit_lost:  # every process of the sweep imports it (sitecustomize)
+        (tmp_path / "site").mkdir()
+        (tmp_path / "site" / "sitecustomize.py").write_text(LOSE_THE_EXIT)
+        env["PYTHONPATH"] = os.pathsep.join(
+            filter(None, [str(tmp_path / "site"), env.get("PYTHONPATH")])
+        )
     log = (tmp_path / "sweep.log").open("w")
     proc = subprocess.Popen(
         sweep_command(sweep, "seed=0", "scale.train_episodes=16", "scale.eval_interval=8"),
         cwd=REPO,
+        env=env,
         stdout=log,
         stderr=subprocess.STDOUT,
         start_new_session=True,
@@ -127,7 +146,8 @@ def test_a_preempted_job_is_requeued_and_resumes_from_its_checkpoint(tmp_path):
     (job_dir,) = [p for p in (sweep / ".submitit").iterdir() if p.name != "%j"]
     job_logs = "".join(p.read_text() for p in sorted(job_dir.glob("*_log.*")))
     assert "Calling checkpoint method" in job_logs
-    assert "Requeued job" in job_logs
+    assert ("Requeued job" in job_logs) != exit_lost
+    assert ("exiting now" in job_logs) == exit_lost  # the fallback exit of exit_after
     assert re.search(r"\[rfl\.run\] resuming at training episode \d+", job_logs), job_logs[-3000:]
     assert (run / "DONE").is_file()
     import pandas as pd
