@@ -105,25 +105,22 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
     obs = torch.randn(STEPS, 1, model.obs_dim, generator=torch.Generator().manual_seed(0))
     lstm_shape = (1, 1, model.lstm_hidden)  # LSTMModule's (B, layers, H)
 
-    def plain() -> Tensor:
-        noise = HeldNoise(1, torch.Generator().manual_seed(1))
-        state = model.initial_state(1)
-        for t in range(STEPS):
-            mean, log_std, value, state = model.step(obs[t], state)
-            action = noise.sample(mean, log_std)
-            log_prob(mean, log_std, action)
-        return value
-
     obs4 = torch.randn(STEPS, BATCH, model.obs_dim, generator=torch.Generator().manual_seed(2))
 
-    def plain_batch() -> Tensor:
-        noise = HeldNoise(BATCH, torch.Generator().manual_seed(1))
-        state = model.initial_state(BATCH)
-        for t in range(STEPS):
-            mean, log_std, value, state = model.step(obs4[t], state)
-            action = noise.sample(mean, log_std)
-            log_prob(mean, log_std, action)
-        return value
+    def plain_path(observations: Tensor) -> Callable[[], Tensor]:
+        """The rollout's plain step over ``observations`` (STEPS, B, D), batch B."""
+        batch = observations.shape[1]
+
+        def run() -> Tensor:
+            noise = HeldNoise(batch, torch.Generator().manual_seed(1))
+            state = model.initial_state(batch)
+            for t in range(STEPS):
+                mean, log_std, value, state = model.step(observations[t], state)
+                action = noise.sample(mean, log_std)
+                log_prob(mean, log_std, action)
+            return value
+
+        return run
 
     def modules(policy, shape: tuple[int, ...]) -> Callable[[], Tensor]:
         def run() -> Tensor:
@@ -142,8 +139,8 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
         return run
 
     paths = {
-        "plain": plain,
-        "plain_batch": plain_batch,
+        "plain": plain_path(obs),
+        "plain_batch": plain_path(obs4),
         "torchrl": modules(operator, (1, model.lstm_hidden)),
         "lstm_module": modules(lstm_policy, lstm_shape),
     }

@@ -241,8 +241,8 @@ class RflSubmititLocalLauncher(FailingJobsMixin, LocalLauncher):
     then, without waiting for them (they end themselves when their pipe closes). The run's
     checkpoint and tables are written atomically, so the next attempt resumes from the last
     checkpoint either way. (A job past ``max_num_timeout``, which submitit does not requeue,
-    is then started again too if it takes over 5 s to exit, at most the local executor's
-    6 attempts in all: it resumes and goes on.)
+    is then started again too if it takes longer than :data:`REQUEUE_EXIT_GRACE_S` to exit,
+    at most the local executor's 6 attempts in all: it resumes and goes on.)
     """
 
     def checkpoint(self, *args: Any, **kwargs: Any) -> Any:
