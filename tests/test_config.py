@@ -169,8 +169,10 @@ def test_the_groups_have_the_options_the_docs_name():
 @pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
 def test_every_option_of_every_group_composes(group, option):
     cfg = _compose_option(group, option)
-    if group in ("algo", "controller", "curriculum", "observation", "policy", "residual"):
+    if group in ("algo", "controller", "curriculum", "observation", "policy"):
         assert cfg[group].name == option  # each option names itself
+    if group == "residual":  # its mode, or the mode and what it is for (effort_preinsert)
+        assert option == cfg.residual.name or option.startswith(f"{cfg.residual.name}_")
     if group in ("scale", "uncertainty", "experiment"):
         assert cfg[group].name == option
 

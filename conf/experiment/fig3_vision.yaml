@@ -2,11 +2,16 @@
 # Fig. 3: residual feedback against residual policy learning, vision observation (CNN),
 # 1.6 cm position uncertainty throughout (curriculum=fixed at the position group's eval
 # std, 0.016 m). Joint effort action with b = 0, 10, 100 buffer steps, the strict state
-# machine, and joint position feedback. Paper: 30 seeds.
+# machine, and joint position feedback. Paper: 30 seeds. The state machine goes on from where
+# the peg is at the end of move_to_preinsert (fsm.anchor: entry): with the default anchor it
+# re-aims at the nominal hole, and nothing the policy does there could change an episode
+# (experiments/fig3_headroom.py: an oracle action gains nothing).
 defaults:
   - override /observation: vision
   - override /uncertainty: position
   - override /curriculum: fixed
+fsm:
+  anchor: entry
 experiment:
   name: fig3_vision
   figure: fig3

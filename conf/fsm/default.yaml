@@ -26,6 +26,7 @@ wiggle_torque_nm: 0.4        # sinusoidal torque about the tcp's x and y during 
 wiggle_hz: 3.0
 insert_goal_tol_m: 0.005
 strict: false                # the paper's "strict condition"
+anchor: nominal              # where find_contact and the spiral start: nominal | entry (rfl/control/fsm.py)
 timeouts_s:
   move_to_preinsert: 4.0
   find_contact: 3.0

@@ -3,9 +3,8 @@
 # of move_to_preinsert. The policy acts in move_to_preinsert only, where it must bring the
 # peg over the hole it sees; the controller then has b steps to pull it back.
 defaults:
-  - override /residual: effort
+  - override /residual: effort_preinsert   # acts in move_to_preinsert only
 residual:
-  states: [move_to_preinsert]   # paper §V-B: the vision policy acts in this state only
   buffer_steps: 100
 variant:
   name: effort_b100

@@ -3,8 +3,6 @@
 # move_to_preinsert (the only state it acts in), so the controller itself moves the peg where
 # the policy wants.
 defaults:
-  - override /residual: joint_feedback
-residual:
-  states: [move_to_preinsert]   # paper §V-B: the vision policy acts in this state only
+  - override /residual: joint_feedback_preinsert   # acts in move_to_preinsert only
 variant:
   name: joint_feedback_preinsert

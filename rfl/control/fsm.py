@@ -16,7 +16,7 @@ States (all positions are of the tcp, the peg's tip; world frame; z up):
    ``contact_force_n``. Error: ``contact_travel_m`` travelled without contact.
 3. ``search_hole``: press down with ``search_force_n`` (z is force-controlled: zero
    stiffness, feed-forward force) while the xy set-point follows an Archimedean spiral
-   about the pre-insert position, pitch ``spiral_pitch_m``, radius at most
+   about the pre-insert position (see ``anchor``), pitch ``spiral_pitch_m``, radius at most
    ``spiral_radius_m``, at ``search_speed_m_s`` along the path. Goal: the leading point
    has dropped ``hole_detect_depth_m`` below the nominal upper face. Error: the spiral is
    done.
@@ -28,6 +28,14 @@ States (all positions are of the tcp, the peg's tip; world frame; z up):
    tcp's x and y axes (amplitude ``wiggle_torque_nm``, ``wiggle_hz``, 90 deg apart).
    Goal: the tip within ``insert_goal_tol_m`` of the nominal bottom of the bore.
 6. ``recovery``: an error happened; the episode ends (the paper's reset behaviour).
+
+``anchor`` (:data:`ANCHORS`): ``nominal`` re-aims at the nominal hole after
+``move_to_preinsert``: it waits there for the goal pose (until the timeout), descends along
+the nominal pre-insert xy and centres the spiral there. ``entry`` goes on from where the peg
+is: ``move_to_preinsert`` hands over at its goal check whether or not the goal is met (with
+``strict``, an unmet goal is an error), ``find_contact`` descends from the tcp position
+measured on entering it and the spiral is centred on the first contact. Only with ``entry``
+does what a policy does in ``move_to_preinsert`` (Fig. 3) carry over to the search.
 
 Every state has a timeout (``timeouts_s``): reaching it is an error, which goes to
 recovery. ``strict``: a state whose motion has ended checks its goal once and raises an
@@ -78,6 +86,10 @@ class State(IntEnum):
 
 ACTIVE_STATES = tuple(s for s in State if s not in (State.RECOVERY, State.DONE))
 
+ANCHORS = ("nominal", "entry")
+"""The values of ``fsm.anchor``: whether the skill re-aims at the nominal pre-insert pose after
+``move_to_preinsert`` or goes on from where the peg is (module docstring)."""
+
 
 @dataclass
 class FsmConfig:
@@ -124,8 +136,11 @@ class FsmConfig:
         }
     )
     strict: bool = False
+    anchor: str = "nominal"
 
     def __post_init__(self) -> None:
+        if self.anchor not in ANCHORS:
+            raise ConfigError("fsm.anchor", f"must be one of {list(ANCHORS)}, got {self.anchor!r}")
         for key in (
             "approach_speed_m_s",
             "contact_speed_m_s",
@@ -351,13 +366,13 @@ class InsertionStateMachine:
         if elapsed >= self._motion_s + c.settle_s:
             err_pos, err_rot = self._pose_error(pos, rot, self._preinsert_pos, self._rot_pre)
             reached = err_pos < c.pose_tol_m and err_rot < c.pose_tol_rad
-            if reached:
-                self._enter(State.FIND_CONTACT, t_s, pos, rot)
-                return self._free(self._preinsert_pos, self._rot_pre)
-            if c.strict:
+            if c.strict and not reached:
                 self._fail(
                     f"pose not reached ({err_pos * 1e3:.1f} mm, {err_rot:.3f} rad)", t_s, pos, rot
                 )
+            elif reached or c.anchor == "entry":  # entry: go on from where the peg is
+                self._enter(State.FIND_CONTACT, t_s, pos, rot)
+                return self._free(self._descent_start(), self._rot_pre)
         return self._free(target, rot_target)
 
     def _find_contact(self, t_s, elapsed, pos, rot, force) -> SetPoint:
@@ -370,8 +385,16 @@ class InsertionStateMachine:
         travel = c.contact_speed_m_s * elapsed
         if travel > c.contact_travel_m:
             self._fail("no contact", t_s, pos, rot)
-        target = self._preinsert_pos - np.array([0.0, 0.0, travel])
+        target = self._descent_start() - np.array([0.0, 0.0, travel])
         return self._free(target, self._rot_pre)
+
+    def _descent_start(self) -> np.ndarray:
+        """Where ``find_contact`` moves down from (3,), world frame, m (``fsm.anchor``)."""
+        return self._pos_enter if self.cfg.anchor == "entry" else self._preinsert_pos
+
+    def _spiral_center_xy(self) -> np.ndarray:
+        """The search spiral's centre (2,), world frame, m (``fsm.anchor``)."""
+        return self.contact_pos_m[:2] if self.cfg.anchor == "entry" else self._search_center_xy
 
     def _spiral_xy(self, elapsed: float) -> tuple[np.ndarray, bool]:
         """Archimedean spiral r = b theta, b = pitch / 2 pi, at constant path speed."""
@@ -383,7 +406,7 @@ class InsertionStateMachine:
         done = radius > c.spiral_radius_m
         radius = min(radius, c.spiral_radius_m)
         offset = radius * np.array([math.cos(theta), math.sin(theta)])
-        return self._search_center_xy + offset, done
+        return self._spiral_center_xy() + offset, done
 
     def _search_setpoint(self, elapsed: float) -> SetPoint:
         c = self.cfg

@@ -40,6 +40,7 @@ NEUTRAL_ADDED_KEYS: dict[tuple[str, str], object] = {
     ("algo", "normalize_observations"): False,
     ("algo", "normalize_returns"): False,
     ("algo", "clip_value_loss"): False,
+    ("fsm", "anchor"): "nominal",
 }
 """Keys added after results were recorded, with the value that reproduces the code before
 them bit for bit. At that value a key is left out of the config hash, so that adding it does

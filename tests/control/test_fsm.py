@@ -14,6 +14,7 @@ import pytest
 
 from rfl.control.fsm import State
 from rfl.control.kinematics import PandaKinematics
+from rfl.errors import ConfigError
 from rfl.sim.task import HOME_Q_RAD
 from tests.control.fake_world import (
     DT_S,
@@ -247,6 +248,59 @@ def test_non_strict_move_to_preinsert_waits_and_succeeds_when_the_pose_is_reache
     assert late < t_contact <= late + 2 * DT_S
     assert State.RECOVERY not in r.states[: r.states.index(State.FIND_CONTACT)]
     assert fsm.state == State.DONE and fsm.error is None
+
+
+# ---- the anchor: re-aim at the nominal hole, or go on from where the peg is ----------------
+
+
+def _find_contact_setpoints(r):
+    return [
+        sp.pos_m for s, sp in zip(r.states, r.setpoints, strict=True) if s == State.FIND_CONTACT
+    ]
+
+
+@pytest.mark.parametrize("anchor", ["nominal", "entry"])
+def test_the_anchor_decides_where_find_contact_descends_after_an_offset_pre_insert(anchor):
+    fsm = make_fsm(anchor=anchor)
+    check = preinsert_check_s(fsm)
+    offset = np.array([0.004, -0.006, 0.0])  # what a policy's residual might do, then stops
+    r = run(fsm, FakeWorld(offset_m=tuple(offset), offset_until_s=check + 0.3))
+    entered = r.entered_at(State.FIND_CONTACT)
+    downs = _find_contact_setpoints(r)
+    pre = fsm.preinsert_pos_m
+    if anchor == "entry":  # hands over at the check, pose met or not, and descends from there
+        assert entered == pytest.approx(first_tick_at_or_after(check))
+        np.testing.assert_allclose(downs[0][:2], pre[:2] + offset[:2], atol=1e-6)
+    else:  # waits at the nominal pose until the offset is gone, and descends along it
+        assert entered > check + 0.3
+        np.testing.assert_allclose(downs[0][:2], pre[:2], atol=1e-12)
+    for sp in downs:
+        np.testing.assert_array_equal(sp[:2], downs[0][:2])
+    assert downs[-1][2] < downs[0][2]
+
+
+@pytest.mark.parametrize("anchor", ["nominal", "entry"])
+def test_the_anchor_decides_the_spiral_centre(anchor):
+    fsm = make_fsm(anchor=anchor)
+    offset = (0.005, 0.003, 0.0)
+    r = run(fsm, FakeWorld(hole=False, offset_m=offset, offset_until_s=preinsert_check_s(fsm)))
+    assert fsm.error == "search_hole: hole not found"
+    first = next(sp for s, sp in zip(r.states, r.setpoints, strict=True) if s == State.SEARCH_HOLE)
+    centre = fsm.contact_pos_m[:2] if anchor == "entry" else fsm.preinsert_pos_m[:2]
+    np.testing.assert_allclose(first.pos_m[:2], centre, atol=1e-12)
+    if anchor == "entry":
+        assert np.linalg.norm(centre - fsm.preinsert_pos_m[:2]) > 0.004
+
+
+def test_strict_entry_anchor_still_fails_an_unmet_pre_insert_goal():
+    fsm = make_fsm(strict=True, anchor="entry")
+    run(fsm, FakeWorld(offset_m=(0.0, 0.005, 0.0)))
+    assert fsm.error.startswith("move_to_preinsert: pose not reached (5.0 mm")
+
+
+def test_an_unknown_anchor_names_its_key():
+    with pytest.raises(ConfigError, match=r"fsm\.anchor"):
+        make_fsm(anchor="hole")
 
 
 # ---- the states' own errors ---------------------------------------------------------------

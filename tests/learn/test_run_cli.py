@@ -85,15 +85,16 @@ def snapshot(run: Path) -> dict[str, bytes]:
         (
             "rfl.run",
             "residual=hybird",
-            "error: config key 'residual': no option 'hybird'; options: effort, hybrid, "
-            "joint_feedback, none, pose_feedback, scratch, wrench",
+            "error: config key 'residual': no option 'hybird'; options: effort, "
+            "effort_preinsert, hybrid, joint_feedback, joint_feedback_preinsert, none, "
+            "pose_feedback, scratch, wrench",
         ),
         (
             "rfl.run",
             "residual=residual_schema",
             "error: config key 'residual': 'residual_schema' is the group's schema, not an "
-            "option; options: effort, hybrid, joint_feedback, none, pose_feedback, scratch, "
-            "wrench",
+            "option; options: effort, effort_preinsert, hybrid, joint_feedback, "
+            "joint_feedback_preinsert, none, pose_feedback, scratch, wrench",
         ),
         ("rfl.run", "seed=-1", "error: config key 'seed': must be in [0, 4294967295], got -1"),
         (
@@ -108,7 +109,7 @@ def snapshot(run: Path) -> dict[str, bytes]:
         (
             "rfl.evaluate",
             "residual=hybird",
-            "error: config key 'residual': no option 'hybird'; options: effort, hybrid,",
+            "error: config key 'residual': no option 'hybird'; options: effort, effort_preinsert,",
         ),
         ("rfl.evaluate", "episodes=0", "error: config key 'episodes': must be >= 1, got 0"),
         (

@@ -66,8 +66,13 @@ def test_the_presets_set_what_the_paper_describes():
     assert fig3.experiment.sweeps.quick.seed == "range(0,5)"
     for variant in fig3.experiment.sweeps.quick.variant.split(","):
         # Paper §V-B: the vision policy acts during "Move to pre-insert pose" only.
-        states = compose_config(["experiment=fig3_vision", f"variant={variant}"]).residual.states
-        assert list(states) == ["move_to_preinsert"], variant
+        cfg = compose_config(["experiment=fig3_vision", f"variant={variant}"])
+        assert list(cfg.residual.states) == ["move_to_preinsert"], variant
+        # The skill goes on from where the policy left the peg (experiments/fig3_headroom.py).
+        assert cfg.fsm.anchor == "entry", variant
+        wanted = {"joint_feedback": 0.1, "effort": 30.0}[cfg.residual.name]
+        assert cfg.residual.scale[0] == wanted, variant  # twice Fig. 3's std (conf/residual/)
+    assert compose_config(["variant=effort_b0"]).fsm.anchor == "nominal"
     fig7 = compose_config(["experiment=fig7_protocol", "scale=quick"])
     assert fig7.residual.name == "hybrid" and list(fig7.curriculum.adapt) == ["ori"]
     assert fig7.curriculum.window == 15 and fig7.uncertainty.increment.ori == 0.0025

@@ -1,4 +1,0 @@
-- seed=0
-- variant=effort_b0
-- experiment=fig3_vision
-- scale=quick
