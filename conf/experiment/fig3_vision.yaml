@@ -10,6 +10,7 @@ defaults:
   - override /observation: vision
   - override /uncertainty: position
   - override /curriculum: fixed
+  - override /algo: ppo_atari     # the PPO implementation's settings for image inputs
 fsm:
   anchor: entry
 experiment:

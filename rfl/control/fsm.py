@@ -310,7 +310,8 @@ class InsertionStateMachine:
 
         Args:
             t_s: time since the episode started, s.
-            q: joint angles (7,), rad, as the controller reads them.
+            q: joint angles (7,), rad, as the robot reports them (a residual feedback offset
+                is not in them: it deceives the impedance law, not the skill).
             wrist_force_n: wrist sensor force (3,), sensor frame, N.
         """
         if self.finished:

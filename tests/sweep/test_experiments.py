@@ -73,6 +73,9 @@ def test_the_presets_set_what_the_paper_describes():
         wanted = {"joint_feedback": 0.1, "effort": 30.0}[cfg.residual.name]
         assert cfg.residual.scale[0] == wanted, variant  # twice Fig. 3's std (conf/residual/)
     assert compose_config(["variant=effort_b0"]).fsm.anchor == "nominal"
+    # The PPO implementation's settings for image inputs (conf/algo/ppo_atari.yaml).
+    assert fig3.algo.name == "ppo_atari" and fig3.algo.epochs == 4 and fig3.algo.lr == 2.5e-4
+    assert compose_config([]).algo.name == "ppo"
     fig7 = compose_config(["experiment=fig7_protocol", "scale=quick"])
     assert fig7.residual.name == "hybrid" and list(fig7.curriculum.adapt) == ["ori"]
     assert fig7.curriculum.window == 15 and fig7.uncertainty.increment.ori == 0.0025
