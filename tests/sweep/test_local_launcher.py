@@ -388,15 +388,16 @@ def test_progress_from_rate_counts_time_so_far_per_job_ended(monkeypatch):
         ),
         (
             ["residual=hybrid,hybird"],
-            "error: config key 'residual': no option 'hybird'; options: effort, hybrid, "
-            "joint_feedback, none, pose_feedback, scratch, wrench (sweep jobs with "
-            "residual=hybird)",
+            "error: config key 'residual': no option 'hybird'; options: effort, "
+            "effort_preinsert, hybrid, joint_feedback, joint_feedback_preinsert, none, "
+            "pose_feedback, scratch, wrench (sweep jobs with residual=hybird)",
         ),
         (
             ["residual=hybrid,residual_schema"],
             "error: config key 'residual': 'residual_schema' is the group's schema, not an "
-            "option; options: effort, hybrid, joint_feedback, none, pose_feedback, scratch, "
-            "wrench (sweep job: residual=residual_schema)",
+            "option; options: effort, effort_preinsert, hybrid, joint_feedback, "
+            "joint_feedback_preinsert, none, pose_feedback, scratch, wrench (sweep job: "
+            "residual=residual_schema)",
         ),
     ],
 )
