@@ -1,4 +1,4 @@
-"""Pure helpers of the scripts under ``experiments/`` (the scripts' runs are not tests)."""
+"""Helpers of the scripts under ``experiments/``, a few episodes at most (not their runs)."""
 
 from __future__ import annotations
 
@@ -53,3 +53,30 @@ def test_policy_noise_runs_a_committed_policy_both_ways_on_the_same_holes():
     rows = compare_run(run, episodes=1, pos_std_m=None, ori_std_rad=None)
     assert len(rows) == 1 and rows[0]["ori_std_rad"] == 0.08 and rows[0]["pos_std_m"] == 0.005
     assert {rows[0]["mean_success"], rows[0]["sampled_success"]} <= {0, 1}
+
+
+def test_fig3_oracle_helps_only_where_the_state_machine_goes_on_from_the_peg():
+    """A hole 28 mm off (seed 0's first evaluation hole): the controller's spiral misses it;
+    the joint-feedback oracle carries the peg over it only under ``fsm.anchor=entry``."""
+    from rfl.config import compose_config
+    from rfl.sim import build_env
+    from rfl.sim.episode import run_episode
+
+    headroom = _load("fig3_headroom")
+    outcome = {}
+    for anchor in ("nominal", "entry"):
+        cfg = compose_config(
+            [
+                "experiment=fig3_vision",
+                "variant=joint_feedback_preinsert",
+                "observation=proprio",
+                f"fsm.anchor={anchor}",
+            ]
+        )
+        env = build_env(cfg)
+        env.task.set_uncertainty(0.016, 0.0)
+        row = run_episode(env, 0, 0, policy=headroom.oracle_policy(env, cfg, 1.0)).row
+        assert abs(row["hole_dx"]) > 0.02  # outside the 12.5 mm spiral
+        outcome[anchor] = (bool(row["success"]), row["fsm_error"])
+    assert outcome["entry"][0], outcome
+    assert outcome["nominal"] == (False, "search_hole: hole not found"), outcome
