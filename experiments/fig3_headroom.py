@@ -92,10 +92,8 @@ def main() -> None:
                 *args.overrides,
             ]
         )
-        unc = cfg.uncertainty.eval
         for gain in (0.0, args.gain):
-            env = build_env(cfg)  # a fresh env per case: the same hole sequence
-            env.task.set_uncertainty(float(unc.pos), float(unc.ori))
+            env = build_env(cfg)  # a fresh env per case (eval stds): the same hole sequence
             policy = oracle_policy(env, cfg, gain)
             table = pd.DataFrame(
                 [run_episode(env, ep, args.seed, policy=policy).row for ep in range(args.episodes)]

@@ -73,8 +73,7 @@ def test_fig3_oracle_helps_only_where_the_state_machine_goes_on_from_the_peg():
                 f"fsm.anchor={anchor}",
             ]
         )
-        env = build_env(cfg)
-        env.task.set_uncertainty(0.016, 0.0)
+        env = build_env(cfg)  # Fig. 3's evaluation std, 1.6 cm
         row = run_episode(env, 0, 0, policy=headroom.oracle_policy(env, cfg, 1.0)).row
         assert abs(row["hole_dx"]) > 0.02  # outside the 12.5 mm spiral
         outcome[anchor] = (bool(row["success"]), row["fsm_error"])
