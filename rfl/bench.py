@@ -11,6 +11,8 @@ Figures (name: meaning):
 - ``composer_substep_ratio``: ``composer_substep_us / mj_step_us``.
 - ``render_hand_camera_ms``: one 84x84 RGB frame of the hand camera (``MUJOCO_GL``, shadows,
   reflections and skybox off).
+- ``render_in_thread_*``: frames and vision episodes with llvmpipe's worker threads over
+  in the calling thread, ``import rfl``'s default (:mod:`rfl.benchmarks.render_threads`).
 - ``physics_step_ratio`` (``_adaptive``): one whole controller-only episode at
   ``uncertainty=none``, stepped through ``env.step`` (state machine, composer, the 1 kHz
   kernel with the controller), over the replay of the same physics steps with the recorded
@@ -143,6 +145,14 @@ def bench_render(cfg: DictConfig) -> dict[str, float]:
     per_frame = _best_of(frames)
     renderer.close()
     return {"render_hand_camera_ms": per_frame * 1e3}
+
+
+@bench("render_threads")
+def bench_render_threads(cfg: DictConfig) -> dict[str, float]:
+    """llvmpipe threads against the calling thread (:mod:`rfl.benchmarks.render_threads`)."""
+    from rfl.benchmarks.render_threads import render_threads
+
+    return render_threads()
 
 
 def _episode_vs_rollout(
@@ -330,7 +340,8 @@ def run(names: list[str], overrides: list[str]) -> dict[str, float]:
     return figures
 
 
-def main(argv: list[str] | None = None) -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line; Hydra overrides (``key=value``) may come anywhere, after ``--only`` too."""
     parser = argparse.ArgumentParser(
         prog="python -m rfl.bench", description="Measure rfl's performance figures."
     )
@@ -339,7 +350,15 @@ def main(argv: list[str] | None = None) -> None:
         "--only", nargs="+", choices=sorted(BENCHES), help="run only these benchmark groups"
     )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. world.bore_sectors=16")
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    if "--" not in argv:  # an override after --only would be read as a group name
+        overrides = [arg for arg in argv if "=" in arg and not arg.startswith("-")]
+        argv = [*(arg for arg in argv if arg not in overrides), "--", *overrides]
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
     names = args.only or list(BENCHES)
     figures = run(names, args.overrides)
     width = max(len(k) for k in figures)

@@ -175,3 +175,17 @@ def test_batch_rows_identical_detects_rows_that_depend_on_each_other():
     model = make_model(cfg, len(cfg.residual.scale)).eval()
     one = torch.randn(5, 1, model.obs_dim, generator=torch.Generator().manual_seed(1))
     assert _batch_rows_identical(model, one)
+
+
+def test_overrides_may_follow_the_group_names():
+    from rfl.bench import parse_args
+
+    args = parse_args(
+        ["--only", "breakdown", "vision", "experiment=fig3_vision", "--out", "b.json"]
+    )
+    assert (args.only, args.overrides, args.out) == (
+        ["breakdown", "vision"],
+        ["experiment=fig3_vision"],
+        "b.json",
+    )
+    assert parse_args(["--out=b.json", "--", "seed=3"]).overrides == ["seed=3"]

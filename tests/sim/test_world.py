@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
@@ -104,3 +107,19 @@ def test_hand_camera_renders_an_84x84_image_of_the_scene(make_cfg):
     # Not a blank image: the peg, the fixture and the floor have different colours.
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 50
     assert math.isclose(frame.std(), frame.std()) and frame.std() > 10
+
+
+def test_import_rfl_renders_in_the_calling_thread_unless_told_otherwise():
+    code = "import os, rfl; print(os.environ['LP_NUM_THREADS'])"
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    default = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    env["LP_NUM_THREADS"] = "3"
+    chosen = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert (default.stdout.split(), chosen.stdout.split()) == (["0"], ["3"])
+
+
+def test_frames_and_vision_episodes_do_not_depend_on_llvmpipe_threads():
+    from rfl.benchmarks.render_threads import in_subprocess
+
+    in_thread, threaded = in_subprocess(0, episodes=1), in_subprocess(2, episodes=1)
+    assert in_thread["sha256"] == threaded["sha256"]
