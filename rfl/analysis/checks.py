@@ -117,6 +117,25 @@ def _check_missing_seeds(runs: pd.DataFrame) -> list[Issue]:
     return issues
 
 
+def starts(record: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """Every start of a run, oldest first, from its ``provenance.json`` (a resumed run lists
+    its earlier starts under ``earlier_starts``)."""
+    return [*record.get("earlier_starts", []), record]
+
+
+def start_commits(record: Mapping[str, Any]) -> list[str]:
+    """The git commits a run was started and resumed at, oldest first, each once."""
+    return list(dict.fromkeys(str(s.get("git_commit", "<unknown>")) for s in starts(record)))
+
+
+def resumed_across_commits(
+    provenance: Mapping[str, Mapping[str, Any]], run_dirs: Iterable[str]
+) -> dict[str, list[str]]:
+    """The runs that ran at more than one commit, with those commits, oldest first."""
+    commits = {r: start_commits(provenance[r]) for r in run_dirs}
+    return {r: c for r, c in commits.items() if len(c) > 1}
+
+
 def _check_provenance(run_dirs: Sequence[str], provenance: Mapping[str, Mapping]) -> list[Issue]:
     issues: list[Issue] = []
     absent = tuple(r for r in run_dirs if r not in provenance)
@@ -131,13 +150,19 @@ def _check_provenance(run_dirs: Sequence[str], provenance: Mapping[str, Mapping]
     present = [r for r in run_dirs if r in provenance]
     commits: dict[str, list[str]] = {}
     for r in present:
-        commits.setdefault(str(provenance[r].get("git_commit", "<unknown>")), []).append(r)
+        for commit in start_commits(provenance[r]):
+            commits.setdefault(commit, []).append(r)
     if len(commits) > 1:
         detail = "; ".join(
             f"{c} ({len(rs)} run(s), e.g. {rs[0]})" for c, rs in sorted(commits.items())
         )
+        resumed = resumed_across_commits(provenance, present)
+        if resumed:
+            detail += f"; resumed at another commit: {', '.join(resumed)}"
         issues.append(Issue("mixed_commits", f"runs come from {len(commits)} commits: {detail}"))
-    dirty = tuple(r for r in present if provenance[r].get("git_dirty", False))
+    dirty = tuple(
+        r for r in present if any(start.get("git_dirty", False) for start in starts(provenance[r]))
+    )
     if dirty:
         issues.append(
             Issue(

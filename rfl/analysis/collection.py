@@ -26,7 +26,9 @@ from rfl.analysis.checks import (
     check_results,
     describe,
     package_versions,
+    resumed_across_commits,
     runs_per_group,
+    starts,
 )
 from rfl.analysis.loading import (
     load_curriculum,
@@ -87,7 +89,10 @@ def provenance_summary(
         "collected_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "n_runs": len(run_dirs),
         "git_commits": commits,
-        "git_dirty_runs": [r for r in present if provenance[r].get("git_dirty", False)],
+        "git_dirty_runs": [
+            r for r in present if any(st.get("git_dirty", False) for st in starts(provenance[r]))
+        ],
+        "resumed_across_commits": resumed_across_commits(provenance, present),
         "packages": {
             n: (next(iter(v)) if len(v) == 1 else sorted(v)) for n, v in sorted(versions.items())
         },

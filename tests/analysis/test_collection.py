@@ -369,3 +369,16 @@ def test_a_bad_success_rate_cell_is_refused_naming_file_line_and_column(
     edited.to_csv(clean / "results.csv", index=False)
     assert plot_main(["fig5", str(clean / "results.csv"), "--out", str(tmp_path / "g")]) == 1
     assert "column 'success_rate'" in capsys.readouterr().err
+
+
+def test_a_run_resumed_at_another_commit_is_mixed_and_listed(sweep: Path):
+    run = sweep / "both" / "effort" / "seed_2" / "provenance.json"
+    record = json.loads(run.read_text())
+    record["earlier_starts"] = [{**record, "git_commit": "def456", "git_dirty": True}]
+    run.write_text(json.dumps(record))
+    err = refusal(sweep)
+    assert [i.kind for i in err.issues] == ["mixed_commits", "dirty"]
+    assert "resumed at another commit: both/effort/seed_2" in str(err)
+    got = collect(sweep, allow=["--allow-mixed-commits", "--allow-dirty"])
+    assert got.provenance["resumed_across_commits"] == {"both/effort/seed_2": ["def456", "abc123"]}
+    assert got.provenance["git_dirty_runs"] == ["both/effort/seed_2"]
