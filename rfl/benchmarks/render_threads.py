@@ -47,13 +47,14 @@ def frames_run(episodes: int = EPISODES) -> dict[str, object]:
     import numpy as np
 
     from rfl.config import compose_config
+    from rfl.learn.observations import HAND_CAMERA
     from rfl.sim import build_env
     from rfl.sim.render import CameraRenderer
 
     cfg = compose_config(list(VISION_OVERRIDES))
     env = build_env(cfg)
     env.reset()
-    renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", cfg.world.camera_size_px)
+    renderer = CameraRenderer(env.physics, HAND_CAMERA, cfg.world.camera_size_px)
     from OpenGL import GL
 
     gl_renderer = GL.glGetString(GL.GL_RENDERER).decode()
