@@ -352,8 +352,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. world.bore_sectors=16")
     argv = sys.argv[1:] if argv is None else argv
     if "--" not in argv:  # an override after --only would be read as a group name
-        overrides = [arg for arg in argv if "=" in arg and not arg.startswith("-")]
-        argv = [*(arg for arg in argv if arg not in overrides), "--", *overrides]
+        is_override = [
+            "=" in arg and not arg.startswith("-") and (i == 0 or argv[i - 1] != "--out")
+            for i, arg in enumerate(argv)
+        ]
+        options = [arg for arg, override in zip(argv, is_override, strict=True) if not override]
+        overrides = [arg for arg, override in zip(argv, is_override, strict=True) if override]
+        argv = [*options, "--", *overrides]
     return parser.parse_args(argv)
 
 

@@ -189,3 +189,10 @@ def test_overrides_may_follow_the_group_names():
         "b.json",
     )
     assert parse_args(["--out=b.json", "--", "seed=3"]).overrides == ["seed=3"]
+
+
+def test_an_out_path_with_an_equals_sign_is_not_an_override():
+    from rfl.bench import parse_args
+
+    args = parse_args(["--only", "learn", "--out", "runs/seed=3.json", "scale=smoke"])
+    assert (args.out, args.overrides) == ("runs/seed=3.json", ["scale=smoke"])
