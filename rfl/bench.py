@@ -11,6 +11,8 @@ Figures (name: meaning):
 - ``composer_substep_ratio``: ``composer_substep_us / mj_step_us``.
 - ``render_hand_camera_ms``: one 84x84 RGB frame of the hand camera (``MUJOCO_GL``, shadows,
   reflections and skybox off).
+- ``render_frame_buffer_ratio``: CPU time per frame with the model's 640x480 offscreen
+  buffer over that with a frame-sized one, ``CameraRenderer``'s default (same pixels).
 - ``render_in_thread_*``: frames and vision episodes with llvmpipe's worker threads over
   in the calling thread, ``import rfl``'s default (:mod:`rfl.benchmarks.render_threads`).
 - ``physics_step_ratio`` (``_adaptive``): one whole controller-only episode at
@@ -144,7 +146,38 @@ def bench_render(cfg: DictConfig) -> dict[str, float]:
 
     per_frame = _best_of(frames)
     renderer.close()
-    return {"render_hand_camera_ms": per_frame * 1e3}
+    return {
+        "render_hand_camera_ms": per_frame * 1e3,
+        "render_frame_buffer_ratio": frame_buffer_ratio(env.physics, cfg.world.camera_size_px),
+    }
+
+
+def frame_buffer_ratio(physics, size_px: int, frames: int = 300) -> float:
+    """CPU time per hand-camera frame with the model's 640x480 offscreen buffer over that
+    with a frame-sized one (:class:`rfl.sim.render.CameraRenderer`'s default): both renderers
+    in turn at each of ``frames`` seeded random arm poses, which one goes first alternating."""
+    from rfl.sim.render import CameraRenderer
+
+    renderers = [
+        CameraRenderer(physics, "panda/peg/hand_camera", size_px, frame_sized_buffer=sized)
+        for sized in (False, True)
+    ]
+    model, data = physics.model.ptr, physics.data.ptr
+    qpos = data.qpos.copy()
+    rng = np.random.default_rng(0)
+    seconds = [0.0, 0.0]
+    for i in range(frames):
+        data.qpos[:7] = qpos[:7] + rng.normal(0.0, 0.05, 7)
+        mujoco.mj_forward(model, data)
+        for k in (0, 1) if i % 2 == 0 else (1, 0):
+            t0 = time.process_time()
+            renderers[k].render()
+            seconds[k] += time.process_time() - t0
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    for renderer in renderers:
+        renderer.close()
+    return seconds[0] / seconds[1]
 
 
 @bench("render_threads")

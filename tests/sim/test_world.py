@@ -109,6 +109,29 @@ def test_hand_camera_renders_an_84x84_image_of_the_scene(make_cfg):
     assert math.isclose(frame.std(), frame.std()) and frame.std() > 10
 
 
+def test_a_frame_sized_offscreen_buffer_renders_the_same_pixels(make_cfg):
+    env = build_env(make_cfg("uncertainty=none"), raw_torque=True)
+    env.reset()
+    model = env.physics.model.ptr
+    model_buffer = (model.vis.global_.offwidth, model.vis.global_.offheight)
+    sized, unsized = (
+        CameraRenderer(env.physics, "panda/peg/hand_camera", 84, frame_sized_buffer=flag)
+        for flag in (True, False)
+    )
+    assert (model.vis.global_.offwidth, model.vis.global_.offheight) == model_buffer
+    contexts = (sized._renderer._mjr_context, unsized._renderer._mjr_context)
+    assert [(c.offWidth, c.offHeight) for c in contexts] == [(84, 84), model_buffer]
+    rng = np.random.default_rng(3)
+    qpos = env.physics.data.qpos.copy()
+    for _ in range(5):
+        env.physics.data.qpos[:7] = qpos[:7] + rng.normal(0.0, 0.05, 7)
+        env.physics.forward()
+        np.testing.assert_array_equal(sized.render(), unsized.render())
+    assert len(np.unique(sized.render().reshape(-1, 3), axis=0)) > 50
+    sized.close()
+    unsized.close()
+
+
 def test_import_rfl_renders_in_the_calling_thread_unless_told_otherwise():
     code = "import os, rfl; print(os.environ['LP_NUM_THREADS'])"
     env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
