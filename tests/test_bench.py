@@ -21,6 +21,7 @@ def test_bench_writes_a_json_object_of_named_figures(tmp_path, capsys):
         "composer_substep_us",
         "composer_substep_ratio",
         "render_hand_camera_ms",
+        "render_frame_buffer_ratio",
     }
     assert all(value > 0 for value in figures.values())
     assert figures["composer_substep_ratio"] == pytest.approx(
