@@ -4,7 +4,7 @@
   documented defaults (the paper gives none); the critic warm-up is the trainer's
   (``scale.critic_warmup_episodes``).
 - :func:`advantage_module` / :func:`compute_gae`: TorchRL's :class:`~torchrl.objectives.value.GAE`
-  on the *unshifted* path (DESIGN.md §7): ``value_network=None``, so the estimator reads the
+  on the *unshifted* path: ``value_network=None``, so the estimator reads the
   values the rollout stored, ``V(o_t)`` under ``state_value`` and ``V(o_{t+1})`` under
   ``("next", "state_value")``, instead of running the critic on the batch and on its
   shifted ``"next"`` copy. With a recurrent critic that re-run would need the LSTM state of

@@ -1,4 +1,4 @@
-"""The residual-mode interface (paper §IV; DESIGN.md §3).
+"""The residual-mode interface (paper §IV; docs/residual.md).
 
 A residual mode maps the policy's action ``a`` in [-1, 1]^d (scaled per dimension, with
 units) to what the 1 kHz kernel adds around the black-box controller ``f``:

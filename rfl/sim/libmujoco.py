@@ -1,6 +1,6 @@
 """MuJoCo's C stepping functions, callable from numba-compiled code.
 
-The 1 kHz loop runs as one numba kernel per control step (DESIGN.md §6): it calls
+The 1 kHz loop runs as one numba kernel per control step (docs/performance.md): it calls
 ``mj_step2`` and ``mj_step1`` of the ``libmujoco`` that ships inside the ``mujoco`` wheel
 on the raw ``mjModel*`` / ``mjData*`` of the Python bindings (``MjModel._address``). No
 Python runs between physics steps. The library is loaded into the process's symbol table

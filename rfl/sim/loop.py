@@ -1,6 +1,6 @@
 """The 1 kHz loop: one numba kernel runs all physics steps of a 40 Hz control period.
 
-Per physics step (DESIGN.md §1), with no Python in between::
+Per physics step, with no Python in between::
 
     q, dq, tau  = qpos[:7], qvel[:7], measured joint torques     # o1
     q_f         = q + d_q                  (joint feedback)       # what f reads
