@@ -129,12 +129,13 @@ def bench_physics(cfg: DictConfig) -> dict[str, float]:
 @bench("render")
 def bench_render(cfg: DictConfig) -> dict[str, float]:
     """One 84x84 frame of the hand camera."""
+    from rfl.learn.observations import HAND_CAMERA
     from rfl.sim import build_env
     from rfl.sim.render import CameraRenderer
 
     env = build_env(cfg, pos_std_m=0.0, ori_std_rad=0.0, raw_torque=True)
     env.reset()
-    renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", cfg.world.camera_size_px)
+    renderer = CameraRenderer(env.physics, HAND_CAMERA, cfg.world.camera_size_px)
     renderer.render()
     n = 100
 
@@ -156,10 +157,11 @@ def frame_buffer_ratio(physics, size_px: int, frames: int = 300) -> float:
     """CPU time per hand-camera frame with the model's 640x480 offscreen buffer over that
     with a frame-sized one (:class:`rfl.sim.render.CameraRenderer`'s default): both renderers
     in turn at each of ``frames`` seeded random arm poses, which one goes first alternating."""
+    from rfl.learn.observations import HAND_CAMERA
     from rfl.sim.render import CameraRenderer
 
     renderers = [
-        CameraRenderer(physics, "panda/peg/hand_camera", size_px, frame_sized_buffer=sized)
+        CameraRenderer(physics, HAND_CAMERA, size_px, frame_sized_buffer=sized)
         for sized in (False, True)
     ]
     model, data = physics.model.ptr, physics.data.ptr

@@ -3,7 +3,7 @@
 On CPU machines use ``MUJOCO_GL=egl`` (Mesa). Shadows, reflections and skybox are off: with
 them a 84x84 frame costs about two orders of magnitude more. Each renderer's offscreen
 buffer has the frame's own size, not the model's ``offwidth`` x ``offheight`` (640x480):
-the same pixels at 1.05-1.1x less CPU time a frame with Mesa's llvmpipe
+the same pixels at about 1.06x less CPU time a frame with Mesa's llvmpipe
 (``render_frame_buffer_ratio`` of ``python -m rfl.bench --only render``).
 """
 
