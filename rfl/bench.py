@@ -157,6 +157,7 @@ def frame_buffer_ratio(physics, size_px: int, frames: int = 300) -> float:
     """CPU time per hand-camera frame with the model's 640x480 offscreen buffer over that
     with a frame-sized one (:class:`rfl.sim.render.CameraRenderer`'s default): both renderers
     in turn at each of ``frames`` seeded random arm poses, which one goes first alternating."""
+    from rfl.benchmarks.render_threads import random_arm_poses
     from rfl.learn.observations import HAND_CAMERA
     from rfl.sim.render import CameraRenderer
 
@@ -164,19 +165,12 @@ def frame_buffer_ratio(physics, size_px: int, frames: int = 300) -> float:
         CameraRenderer(physics, HAND_CAMERA, size_px, frame_sized_buffer=sized)
         for sized in (False, True)
     ]
-    model, data = physics.model.ptr, physics.data.ptr
-    qpos = data.qpos.copy()
-    rng = np.random.default_rng(0)
     seconds = [0.0, 0.0]
-    for i in range(frames):
-        data.qpos[:7] = qpos[:7] + rng.normal(0.0, 0.05, 7)
-        mujoco.mj_forward(model, data)
+    for i in random_arm_poses(physics, frames):
         for k in (0, 1) if i % 2 == 0 else (1, 0):
             t0 = time.process_time()
             renderers[k].render()
             seconds[k] += time.process_time() - t0
-    data.qpos[:] = qpos
-    mujoco.mj_forward(model, data)
     for renderer in renderers:
         renderer.close()
     return seconds[0] / seconds[1]

@@ -29,6 +29,7 @@ import resource
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 
 from rfl.benchmarks.vision import VISION_OVERRIDES
 
@@ -38,14 +39,33 @@ PAIRS = 3
 EPISODES = 8
 
 
+def random_arm_poses(physics, count: int, seed: int = 0, std_rad: float = 0.05) -> Iterator[int]:
+    """Put the arm at ``count`` seeded random poses in turn, yielding each pose's index.
+
+    Each pose is the 7 joint angles at the call plus N(0, ``std_rad``) rad each, then
+    ``physics.forward()``; the joint angles of the call are restored (and forwarded) after
+    the last pose, or when the caller stops early.
+    """
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    qpos = physics.data.qpos.copy()
+    try:
+        for i in range(count):
+            physics.data.qpos[:7] = qpos[:7] + rng.normal(0.0, std_rad, 7)
+            physics.forward()
+            yield i
+    finally:
+        physics.data.qpos[:] = qpos
+        physics.forward()
+
+
 def frames_run(episodes: int = EPISODES) -> dict[str, object]:
     """Render :data:`FRAMES` frames at seeded random arm poses, then run ``episodes``.
 
     Returns CPU and wall ms per frame (after :data:`WARMUP_FRAMES`), CPU and wall s per
     episode, the SHA-256 of the frames and the episodes' data, the OpenGL renderer's name.
     """
-    import numpy as np
-
     from rfl.config import compose_config
     from rfl.learn.observations import HAND_CAMERA
     from rfl.sim import build_env
@@ -58,16 +78,12 @@ def frames_run(episodes: int = EPISODES) -> dict[str, object]:
     from OpenGL import GL
 
     gl_renderer = GL.glGetString(GL.GL_RENDERER).decode()
-    rng = np.random.default_rng(0)
-    qpos0 = env.physics.data.qpos[:7].copy()
     digest = hashlib.sha256()
     cpu0 = wall0 = 0.0
-    for i in range(FRAMES):
+    for i in random_arm_poses(env.physics, FRAMES):
         if i == WARMUP_FRAMES:
             usage = resource.getrusage(resource.RUSAGE_SELF)
             cpu0, wall0 = usage.ru_utime + usage.ru_stime, time.perf_counter()
-        env.physics.data.qpos[:7] = qpos0 + rng.normal(0.0, 0.05, 7)
-        env.physics.forward()
         digest.update(renderer.render().tobytes())
     usage = resource.getrusage(resource.RUSAGE_SELF)
     n = FRAMES - WARMUP_FRAMES

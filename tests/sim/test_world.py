@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from rfl.benchmarks.render_threads import random_arm_poses
 from rfl.sim import build_env
 from rfl.sim.panda import TORQUE_LIMITS_NM
 from rfl.sim.render import CameraRenderer
@@ -121,11 +122,7 @@ def test_a_frame_sized_offscreen_buffer_renders_the_same_pixels(make_cfg):
     assert (model.vis.global_.offwidth, model.vis.global_.offheight) == model_buffer
     contexts = (sized._renderer._mjr_context, unsized._renderer._mjr_context)
     assert [(c.offWidth, c.offHeight) for c in contexts] == [(84, 84), model_buffer]
-    rng = np.random.default_rng(3)
-    qpos = env.physics.data.qpos.copy()
-    for _ in range(5):
-        env.physics.data.qpos[:7] = qpos[:7] + rng.normal(0.0, 0.05, 7)
-        env.physics.forward()
+    for _ in random_arm_poses(env.physics, 5, seed=3):
         np.testing.assert_array_equal(sized.render(), unsized.render())
     assert len(np.unique(sized.render().reshape(-1, 3), axis=0)) > 50
     sized.close()
@@ -146,3 +143,18 @@ def test_frames_and_vision_episodes_do_not_depend_on_llvmpipe_threads():
 
     in_thread, threaded = in_subprocess(0, episodes=1), in_subprocess(2, episodes=1)
     assert in_thread["sha256"] == threaded["sha256"]
+
+
+def test_random_arm_poses_are_seeded_and_restore_the_arm(make_cfg):
+    env = build_env(make_cfg("uncertainty=none"), raw_torque=True)
+    env.reset()
+    qpos = env.physics.data.qpos.copy()
+    runs = []
+    for _ in range(2):
+        poses = []
+        for _ in random_arm_poses(env.physics, 3, seed=1):
+            poses.append(env.physics.data.qpos[:7].copy())
+        runs.append(np.array(poses))
+        np.testing.assert_array_equal(env.physics.data.qpos, qpos)
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.all(np.abs(runs[0] - qpos[:7]) > 0) and np.all(np.abs(runs[0] - qpos[:7]) < 0.3)
