@@ -31,6 +31,7 @@ def main(argv: list[str] | None = None) -> Path:
     import pandas as pd
 
     from rfl.config import compose_config
+    from rfl.learn.observations import HAND_CAMERA
     from rfl.sim import build_env
     from rfl.sim.contact_probe import press
     from rfl.sim.render import CameraRenderer
@@ -60,7 +61,7 @@ def main(argv: list[str] | None = None) -> Path:
                 "hole_ry": pose.tilt_rad[1],
             }
         )
-        hand = CameraRenderer(env.physics, "panda/peg/hand_camera", cfg.world.camera_size_px)
+        hand = CameraRenderer(env.physics, HAND_CAMERA, cfg.world.camera_size_px)
         overview = CameraRenderer(env.physics, "overview", 320)
         images.append((overview.render().copy(), hand.render().copy()))
         hand.close()

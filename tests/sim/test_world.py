@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from rfl.benchmarks.render_threads import random_arm_poses
+from rfl.learn.observations import HAND_CAMERA
 from rfl.sim import build_env
 from rfl.sim.panda import TORQUE_LIMITS_NM
 from rfl.sim.render import CameraRenderer
@@ -101,7 +102,7 @@ def test_goal_site_is_at_the_bottom_of_the_bore(make_cfg):
 def test_hand_camera_renders_an_84x84_image_of_the_scene(make_cfg):
     env = build_env(make_cfg("uncertainty=none"), raw_torque=True)
     env.reset()
-    renderer = CameraRenderer(env.physics, "panda/peg/hand_camera", 84)
+    renderer = CameraRenderer(env.physics, HAND_CAMERA, 84)
     frame = renderer.render()
     renderer.close()
     assert frame.shape == (84, 84, 3) and frame.dtype == np.uint8
@@ -116,7 +117,7 @@ def test_a_frame_sized_offscreen_buffer_renders_the_same_pixels(make_cfg):
     model = env.physics.model.ptr
     model_buffer = (model.vis.global_.offwidth, model.vis.global_.offheight)
     sized, unsized = (
-        CameraRenderer(env.physics, "panda/peg/hand_camera", 84, frame_sized_buffer=flag)
+        CameraRenderer(env.physics, HAND_CAMERA, 84, frame_sized_buffer=flag)
         for flag in (True, False)
     )
     assert (model.vis.global_.offwidth, model.vis.global_.offheight) == model_buffer
