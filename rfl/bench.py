@@ -30,8 +30,8 @@ Figures (name: meaning):
   step of episodes of the same kind. Its physics steps are every step of its episodes,
   those of a restored prefix (:mod:`rfl.sim.prefix`) included. ``train_s_per_episode`` is
   its wall time per episode (training and evaluation episodes).
-- ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2 (dispatched to
-  whichever worker is free; more episodes, less idle tail).
+- ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2, each handed to
+  whichever worker is free (:func:`rfl.benchmarks.parallel.pool_seconds`).
 - ``parallel_ceiling``, ``sweep_layout_speedup``, ``sweep_job_s_*``: bare physics in 2
   pinned processes over 1 (the cores' own limit on any 2-worker speed-up), and two short
   training runs as a local sweep runs them, one core per job against two
@@ -236,10 +236,10 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     import tempfile
     from pathlib import Path
 
+    from rfl.benchmarks.parallel import pool_seconds
     from rfl.benchmarks.projection import projections
     from rfl.benchmarks.replay import SHORT_RUN_OVERRIDES, replay_s_per_step
     from rfl.config import compose_config
-    from rfl.learn.rollout import EpisodeJob, EpisodePool
     from rfl.learn.trainer import Trainer
 
     tcfg = compose_config(["residual=hybrid", "uncertainty=both", *SHORT_RUN_OVERRIDES])
@@ -271,21 +271,7 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     n_episodes = n_train + sum(counters.eval_episodes)  # zero-shot, periodic, final
     # The replay cost per physics step of the same kind of episodes (same difficulty).
     ratio = (train_s / env_steps) / replay_s_per_step(tcfg, episodes=4)
-    # Parallel speed-up: the same 8 episode jobs on 1 and on 2 worker processes.
-    pcfg = compose_config(["residual=hybrid", "uncertainty=both"])
-    jobs = [EpisodeJob("eval", 1000 + i, 0, 0.015, 0.1) for i in range(32)]
-    times = {}
-    for workers in (1, 2):
-        pool = EpisodePool(pcfg, workers)
-        from rfl.learn.rollout import make_model
-
-        weights = make_model(pcfg, 14).state_dict()
-        pool.run(weights, jobs[:workers])  # warm-up: imports, JIT caches
-        t0 = time.perf_counter()
-        pool.run(weights, jobs)
-        times[workers] = time.perf_counter() - t0
-        pool.close()
-    speedup = times[1] / times[2]
+    speedup = pool_seconds(1) / pool_seconds(2)
     figures = {
         "train_episode_ratio": ratio,
         "train_s_per_episode": train_s / n_episodes,

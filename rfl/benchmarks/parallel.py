@@ -1,4 +1,5 @@
-"""How two processes share the cores: the cores' own ceiling, and a local sweep's layout.
+"""How two processes share the cores: the cores' own ceiling, a run's episode workers, and a
+local sweep's layout.
 
 - ``parallel_ceiling``: bare ``mujoco.mj_step`` throughput of 2 processes at once, each
   pinned to its own core, over that of 1 process alone. No Python, no pipes, nothing
@@ -33,6 +34,9 @@ from omegaconf import DictConfig
 
 from rfl.cores import available_cores
 
+POOL_JOBS = 32
+"""Evaluation episodes of :func:`pool_seconds` (more episodes, less idle tail)."""
+
 CEILING_STEPS = 100_000
 """Physics steps each process times, per repeat."""
 
@@ -49,6 +53,29 @@ SWEEP_RUN_OVERRIDES = (
 )
 """The short run of ``sweep_layout_speedup``: scale=quick's rounds (4 training environments,
 16 episodes per PPO update, Kostrikov's 10 epochs), 192 training and 32 evaluation episodes."""
+
+
+def pool_seconds(workers: int) -> float:
+    """Seconds of :data:`POOL_JOBS` evaluation episodes on an episode pool of ``workers``.
+
+    The default config at ``uncertainty=both`` with an untrained hybrid policy, holes drawn
+    at 15 mm and 0.1 rad; after a warm-up of one episode per worker (imports, JIT caches).
+    """
+    from rfl.config import compose_config
+    from rfl.learn.models import make_model
+    from rfl.learn.rollout import EVAL, EpisodeJob, EpisodePool
+
+    cfg = compose_config(["residual=hybrid", "uncertainty=both"])
+    jobs = [EpisodeJob(EVAL, 1000 + i, 0, 0.015, 0.1) for i in range(POOL_JOBS)]
+    weights = make_model(cfg, len(cfg.residual.scale)).state_dict()
+    pool = EpisodePool(cfg, workers)
+    try:
+        pool.run(weights, jobs[:workers])
+        t0 = time.perf_counter()
+        pool.run(weights, jobs)
+        return time.perf_counter() - t0
+    finally:
+        pool.close()
 
 
 def _steps_per_s(core: int, barrier, results) -> None:
