@@ -49,7 +49,8 @@ def test_projections_follow_their_formulas():
 
     figures = projections(0.3, 0.05, 0.5, 2.0)
     assert figures["paper_fig5_runs"] == 840
-    assert figures["paper_fig5_node_hours_64"] == pytest.approx(0.3 * 17700 * 840 / 64 / 3600)
+    paper_run_s = (0.3 - 0.05 * 0.5) * 17700 + 0.05 * 16000  # PPO only after training episodes
+    assert figures["paper_fig5_node_hours_64"] == pytest.approx(paper_run_s * 840 / 64 / 3600)
     expected_s = (0.3 - 0.05 * 0.5) * 6580 / 2.0 + 0.05 * 6000
     assert figures["quick_run_minutes_2cores"] == pytest.approx(expected_s / 60)
 

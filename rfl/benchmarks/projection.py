@@ -8,22 +8,24 @@ and the final evaluation::
 
 (scale=paper: 16000 + 40 * 40 + 50 + 50 = 17700; scale=quick: 6000 + 24 * 20 + 50 + 50 = 6580).
 
+Both take from a short training run in one process on one core: ``c`` =
+``train_s_per_episode``, its wall seconds per episode (training and evaluation episodes,
+PPO updates, checkpoints); ``s``, the learner's PPO update and checkpoint seconds per
+training episode; ``f``, the share of training episodes among its episodes. So ``c - s * f``
+is the cost of an episode alone, and a run of ``E`` episodes of which ``T`` train costs
+``(c - s * f) * E + s * T`` on one core, whatever the short run's own mix.
+
 - ``paper_fig5_node_hours_64``: the paper-scale Fig. 5 sweep (``experiment=fig5_contact``,
   its ``paper`` sweep: 40 seeds x 3 uncertainty settings x 7 variants = 840 runs) on a
   64-core node, each core running whole runs one after another::
 
-      hours = c * E_paper * runs / 64 / 3600
+      hours = ((c - s * f) * E_paper + s * train_paper) * runs / 64 / 3600
 
-  with ``c`` = ``train_s_per_episode``, the wall seconds per episode (training and evaluation
-  episodes, PPO updates, checkpoints) of a training run in one process on one core.
 - ``quick_run_minutes_2cores``: one scale=quick run with 2 episode workers: the episodes
-  run in parallel (``parallel_speedup``), the learner's PPO updates and checkpoints
-  (``s`` per training episode) do not::
+  run in parallel (``parallel_speedup``), the learner's PPO updates and checkpoints do
+  not::
 
       minutes = ((c - s * f) * E_quick / speedup + s * train_quick) / 60
-
-  with ``f`` the share of training episodes among the measured run's episodes, so that
-  ``c - s * f`` is the cost of an episode alone.
 """
 
 from __future__ import annotations
@@ -85,8 +87,11 @@ def projections(
     paper = compose_config(["scale=paper"]).scale
     quick = compose_config(["scale=quick"]).scale
     runs = sweep_runs("fig5_contact", "paper")
-    node_hours = s_per_episode * episodes_per_run(paper) * runs / NODE_CORES / 3600.0
     episode_only = s_per_episode - serial_s_per_train_episode * train_share
+    paper_run_s = episode_only * episodes_per_run(paper) + serial_s_per_train_episode * int(
+        paper.train_episodes
+    )
+    node_hours = paper_run_s * runs / NODE_CORES / 3600.0
     quick_s = episode_only * episodes_per_run(
         quick
     ) / parallel_speedup + serial_s_per_train_episode * int(quick.train_episodes)
