@@ -4,6 +4,8 @@ local sweep's layout.
 - ``parallel_ceiling``: bare ``mujoco.mj_step`` throughput of 2 processes at once, each
   pinned to its own core, over that of 1 process alone. No Python, no pipes, nothing
   shared: the most any 2-worker speed-up (``parallel_speedup``) can be on these cores.
+- :func:`pool_seconds`: episodes on a run's episode pool; ``parallel_speedup`` of
+  ``python -m rfl.bench --only learn`` is its time on 1 worker over on 2.
 - ``sweep_layout_speedup``: two short training runs (seeds 0 and 1 of one config, each a
   ``python -m rfl.run`` process as a local sweep starts it) run as 1 core per job (both at
   once, one episode worker each, each pinned to its core) against 2 cores per job (one
