@@ -1,0 +1,4 @@
+- seed=3
+- variant=effort_strict
+- experiment=fig3_vision
+- scale=quick
