@@ -1,0 +1,4 @@
+- seed=3
+- variant=joint_feedback_preinsert
+- experiment=fig3_vision
+- scale=quick
