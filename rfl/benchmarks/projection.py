@@ -88,13 +88,14 @@ def projections(
     quick = compose_config(["scale=quick"]).scale
     runs = sweep_runs("fig5_contact", "paper")
     episode_only = s_per_episode - serial_s_per_train_episode * train_share
-    paper_run_s = episode_only * episodes_per_run(paper) + serial_s_per_train_episode * int(
-        paper.train_episodes
-    )
-    node_hours = paper_run_s * runs / NODE_CORES / 3600.0
-    quick_s = episode_only * episodes_per_run(
-        quick
-    ) / parallel_speedup + serial_s_per_train_episode * int(quick.train_episodes)
+
+    def run_s(scale: DictConfig, speedup: float = 1.0) -> float:
+        """``(c - s f) E / speedup + s T``: episodes in parallel, PPO updates not."""
+        episodes_s = episode_only * episodes_per_run(scale) / speedup
+        return episodes_s + serial_s_per_train_episode * int(scale.train_episodes)
+
+    node_hours = run_s(paper) * runs / NODE_CORES / 3600.0
+    quick_s = run_s(quick, parallel_speedup)
     return {
         "paper_fig5_runs": float(runs),
         "paper_fig5_node_hours_64": node_hours,
