@@ -1,0 +1,4 @@
+- seed=4
+- variant=effort_strict
+- experiment=fig3_vision
+- scale=quick
