@@ -1,0 +1,4 @@
+- seed=4
+- variant=joint_feedback_preinsert
+- experiment=fig3_vision
+- scale=quick
