@@ -27,9 +27,15 @@ Figures (name: meaning):
 - ``train_episode_ratio``: a short training run (hybrid, ``uncertainty=both``, 16 training
   and 16 evaluation episodes in one process: rollouts, policy, PPO updates, curriculum,
   metrics and checkpoints) per physics step, over the ``mujoco.rollout`` replay per physics
-  step of episodes of the same kind. Its physics steps are every step of its episodes,
-  those of a restored prefix (:mod:`rfl.sim.prefix`) included. ``train_s_per_episode`` is
-  its wall time per episode (training and evaluation episodes).
+  step of that run's own episodes (the run made again with the same seed and every episode
+  recorded, :func:`rfl.benchmarks.replay.replay_training_run`). Its physics steps are every
+  step of its episodes, those of a restored prefix (:mod:`rfl.sim.prefix`) included.
+  ``train_replay_step_us`` is the replay per physics step, ``train_replay_max_qpos_deviation``
+  the largest gap between an episode's last joint positions and its replay's (0: the same
+  physics). ``train_episode_ratio_controller_replay`` divides by the replay of 4
+  controller-only episodes instead (the reference before: those spend fewer of their steps
+  in contact, whose steps cost more). ``train_s_per_episode`` is the run's wall time per
+  episode (training and evaluation episodes).
 - ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2, each handed to
   whichever worker is free (:func:`rfl.benchmarks.parallel.pool_seconds`).
 - ``parallel_ceiling``, ``sweep_layout_speedup``, ``sweep_job_s_*``: bare physics in 2
@@ -238,7 +244,11 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
 
     from rfl.benchmarks.parallel import pool_seconds
     from rfl.benchmarks.projection import projections
-    from rfl.benchmarks.replay import SHORT_RUN_OVERRIDES, replay_s_per_step
+    from rfl.benchmarks.replay import (
+        SHORT_RUN_OVERRIDES,
+        replay_s_per_step,
+        replay_training_run,
+    )
     from rfl.config import compose_config
     from rfl.learn.trainer import Trainer
 
@@ -269,11 +279,16 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     env_steps = counters.env_steps
     n_train = counters.train_episodes
     n_episodes = n_train + sum(counters.eval_episodes)  # zero-shot, periodic, final
-    # The replay cost per physics step of the same kind of episodes (same difficulty).
-    ratio = (train_s / env_steps) / replay_s_per_step(tcfg, episodes=4)
+    replay = replay_training_run(tcfg)  # the same run's episodes, replayed
+    if replay.steps != env_steps:
+        raise RuntimeError(f"replayed {replay.steps} physics steps, the run made {env_steps}")
+    train_step_s = train_s / env_steps
     speedup = pool_seconds(1) / pool_seconds(2)
     figures = {
-        "train_episode_ratio": ratio,
+        "train_episode_ratio": train_step_s / (replay.seconds / replay.steps),
+        "train_replay_step_us": replay.seconds / replay.steps * 1e6,
+        "train_replay_max_qpos_deviation": replay.max_qpos_deviation,
+        "train_episode_ratio_controller_replay": train_step_s / replay_s_per_step(tcfg, 4),
         "train_s_per_episode": train_s / n_episodes,
         "parallel_speedup": speedup,
     }

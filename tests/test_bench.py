@@ -150,6 +150,29 @@ def test_the_replay_reference_ends_in_the_episodes_own_state():
     np.testing.assert_array_equal(states[0, -1], final)
 
 
+@pytest.mark.slow
+def test_a_training_runs_replay_is_that_runs_physics(tmp_path):
+    """``train_episode_ratio``'s reference replays every episode of the timed run: as many
+    physics steps and episodes, each ending in its episode's own state."""
+    import rfl.sim.episode as episode_module
+    from rfl.benchmarks.replay import replay_training_run
+    from rfl.config import compose_config
+    from rfl.learn.trainer import Trainer
+
+    small = ["scale.train_episodes=4", "scale.eval_episodes=2", "scale.zero_shot_episodes=2"]
+    small.append("scale.final_eval_episodes=2")
+    cfg = compose_config(["scale=smoke", "scale.workers=0", *small, "uncertainty=both"])
+    trainer = Trainer(cfg, tmp_path, progress=False)
+    trainer.train()
+    original = episode_module.run_episode
+    replay = replay_training_run(cfg)
+    assert episode_module.run_episode is original  # the recording hook is gone
+    counters = trainer.counters
+    assert replay.steps == counters.env_steps
+    assert replay.episodes == counters.train_episodes + sum(counters.eval_episodes)
+    assert replay.max_qpos_deviation == 0.0 and replay.seconds > 0
+
+
 class _RowMixingModel:
     """A stand-in for ``model.step`` whose rows depend on the other rows (a batch mean)."""
 

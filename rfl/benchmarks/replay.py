@@ -3,7 +3,13 @@ physics, in C with no Python per step; and the short training run those ratios t
 
 from __future__ import annotations
 
+import contextlib
+import copy
+import tempfile
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -74,3 +80,96 @@ def replay_s_per_step(cfg: DictConfig, episodes: int = 4) -> float:
         total_s += replay_s(env.physics.model.ptr, initial, control)
         total_steps += len(control)
     return total_s / total_steps
+
+
+@dataclass(frozen=True)
+class RunReplay:
+    """The ``mujoco.rollout`` replay of every episode of a training run.
+
+    Attributes:
+        seconds: replay wall seconds, all episodes.
+        steps: physics steps replayed (every step of every episode, a restored prefix's
+            included).
+        episodes: episodes replayed (training and evaluation).
+        max_qpos_deviation: largest |qpos| difference between an episode's last state and
+            its replay's, rad (0: the replay is the episode's physics, bit for bit).
+    """
+
+    seconds: float
+    steps: int
+    episodes: int
+    max_qpos_deviation: float
+
+
+@dataclass
+class _Recorded:
+    model: mujoco.MjModel
+    initial: np.ndarray
+    final: np.ndarray
+    control: np.ndarray
+
+
+@contextlib.contextmanager
+def _recording_episodes() -> Iterator[list[_Recorded]]:
+    """Within the block, every :func:`rfl.sim.episode.run_episode` goes the traced way (the
+    same episode bit for bit, ``tests/sim/test_prefix.py``) and is appended to the yielded
+    list: its model (the hole pose is in ``body_pos``), first and last full-physics states
+    and torques (T, 7) in N m."""
+    import rfl.sim.episode as episode_module
+    from rfl.sim import loop
+
+    original = episode_module.run_episode
+    first = loop.TRACE_COLUMNS.index("tau_cmd1")
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    recorded: list[_Recorded] = []
+
+    def state(env) -> np.ndarray:
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        out = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, out, spec)
+        return out
+
+    def recording(env, episode, seed, policy=None, trace=False, on_control_step=None):
+        start: dict[str, object] = {}
+
+        def hook() -> None:
+            if not start:  # right after the reset, before the first physics step
+                start["model"] = copy.copy(env.physics.model.ptr)
+                start["initial"] = state(env)
+            if on_control_step is not None:
+                on_control_step()
+
+        result = original(env, episode, seed, policy, trace=True, on_control_step=hook)
+        torques = np.ascontiguousarray(result.trace[:, first : first + 7])
+        recorded.append(_Recorded(start["model"], start["initial"], state(env), torques))
+        if not trace:
+            result.trace = None
+        return result
+
+    episode_module.run_episode = recording
+    try:
+        yield recorded
+    finally:
+        episode_module.run_episode = original
+
+
+def replay_training_run(cfg: DictConfig) -> RunReplay:
+    """Run ``cfg``'s training run again (in one process), recording every episode; replay
+    each with ``mujoco.rollout``. The same seed makes the same episodes, so this is the
+    replay of a timed run of ``cfg`` (compare ``steps`` with its ``env_steps``)."""
+    from rfl.learn.trainer import Trainer
+
+    with _recording_episodes() as recorded, tempfile.TemporaryDirectory() as tmp:
+        Trainer(cfg, Path(tmp), progress=False).train()
+    seconds, steps, deviation = 0.0, 0, 0.0
+    for episode in recorded:
+        model = episode.model
+        data = mujoco.MjData(model)
+        t0 = time.perf_counter()
+        states, _ = rollout.rollout(model, data, episode.initial[None], episode.control[None])
+        seconds += time.perf_counter() - t0
+        steps += len(episode.control)
+        qpos = slice(1, 1 + model.nq)  # full-physics state: time, then qpos
+        gap = np.abs(states[0, -1, qpos] - episode.final[qpos]).max()
+        deviation = max(deviation, float(gap))
+    return RunReplay(seconds, steps, len(recorded), deviation)

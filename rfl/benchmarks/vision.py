@@ -10,7 +10,7 @@ The config is Fig. 3's (``experiment=fig3_vision variant=effort_b0``: the hand c
   thread, no autograd), observation to mean, log-std and value.
 - ``vision_train_episode_ratio``: a short vision training run (rollouts, frames, CNN, PPO
   updates, evaluation episodes, checkpoints; one process) per physics step, over the
-  ``mujoco.rollout`` replay per physics step of episodes of the same config; defined as
+  ``mujoco.rollout`` replay per physics step of that run's own episodes; defined as
   ``train_episode_ratio`` of ``python -m rfl.bench --only learn``.
 - ``vision_train_s_per_episode``: that run's wall time per episode.
 - ``vision_frames_per_policy_step``, ``vision_frames_per_control_step``: frames rendered in
@@ -97,7 +97,7 @@ def _frame_and_cnn(cfg: DictConfig) -> dict[str, float]:
 
 def _training_run(cfg: DictConfig) -> dict[str, float]:
     """The short training run's cost per physics step against the replay; frames counted."""
-    from rfl.benchmarks.replay import replay_s_per_step
+    from rfl.benchmarks.replay import replay_training_run
     from rfl.learn.trainer import Trainer
 
     with _counting_frames() as frames, tempfile.TemporaryDirectory() as tmp:
@@ -112,9 +112,12 @@ def _training_run(cfg: DictConfig) -> dict[str, float]:
         * float(cfg.world.physics_timestep_s)
         / float(cfg.world.control_timestep_s)
     )
-    replay = replay_s_per_step(cfg, episodes=4)
+    replay = replay_training_run(cfg)  # the same run's episodes, replayed
+    if replay.steps != counters.env_steps:
+        raise RuntimeError(f"replayed {replay.steps} steps, the run made {counters.env_steps}")
+    replay_step_s = replay.seconds / replay.steps
     return {
-        "vision_train_episode_ratio": (train_s / counters.env_steps) / replay,
+        "vision_train_episode_ratio": (train_s / counters.env_steps) / replay_step_s,
         "vision_train_s_per_episode": train_s / n_episodes,
         "vision_frames_per_control_step": frames["n"] / control_steps,
     }
