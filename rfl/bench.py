@@ -32,10 +32,13 @@ Figures (name: meaning):
   step of its episodes, those of a restored prefix (:mod:`rfl.sim.prefix`) included.
   ``train_replay_step_us`` is the replay per physics step, ``train_replay_max_qpos_deviation``
   the largest gap between an episode's last joint positions and its replay's (0: the same
-  physics). ``train_episode_ratio_controller_replay`` divides by the replay of 4
-  controller-only episodes instead (the reference before: those spend fewer of their steps
-  in contact, whose steps cost more). ``train_s_per_episode`` is the run's wall time per
-  episode (training and evaluation episodes).
+  physics). ``train_kernel_replay_ratio``: the run's seconds in the 1 kHz kernel (physics
+  and controller of the steps it simulates, not those of a restored prefix) over that
+  replay; the rest of ``train_episode_ratio`` is everything else in the run.
+  ``train_episode_ratio_controller_replay`` divides by the replay of 4 controller-only
+  episodes instead (the reference before: those spend fewer of their steps in contact,
+  whose steps cost more). ``train_s_per_episode`` is the run's wall time per episode
+  (training and evaluation episodes).
 - ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2, each handed to
   whichever worker is free (:func:`rfl.benchmarks.parallel.pool_seconds`).
 - ``parallel_ceiling``, ``sweep_layout_speedup``, ``sweep_job_s_*``: bare physics in 2
@@ -251,22 +254,25 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     )
     from rfl.config import compose_config
     from rfl.learn.trainer import Trainer
+    from rfl.sim.insertion import InsertionTask
 
     tcfg = compose_config(["residual=hybrid", "uncertainty=both", *SHORT_RUN_OVERRIDES])
     serial = {"s": 0.0}  # the learner's PPO updates and checkpoints
+    kernel = {"s": 0.0}  # the 1 kHz kernel: physics and controller of the simulated steps
 
-    def timed(method):
+    def timed(method, into):
         def wrapper(*args, **kwargs):
             t0 = time.perf_counter()
             try:
                 return method(*args, **kwargs)
             finally:
-                serial["s"] += time.perf_counter() - t0
+                into["s"] += time.perf_counter() - t0
 
         return wrapper
 
-    learn, save = Trainer._learn, Trainer.save
-    Trainer._learn, Trainer.save = timed(learn), timed(save)
+    learn, save, physics = Trainer._learn, Trainer.save, InsertionTask.run_physics
+    Trainer._learn, Trainer.save = timed(learn, serial), timed(save, serial)
+    InsertionTask.run_physics = timed(physics, kernel)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             trainer = Trainer(tcfg, Path(tmp), progress=False)
@@ -275,6 +281,7 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
             train_s = time.perf_counter() - t0
     finally:
         Trainer._learn, Trainer.save = learn, save
+        InsertionTask.run_physics = physics
     counters = trainer.counters
     env_steps = counters.env_steps
     n_train = counters.train_episodes
@@ -288,6 +295,7 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
         "train_episode_ratio": train_step_s / (replay.seconds / replay.steps),
         "train_replay_step_us": replay.seconds / replay.steps * 1e6,
         "train_replay_max_qpos_deviation": replay.max_qpos_deviation,
+        "train_kernel_replay_ratio": kernel["s"] / replay.seconds,
         "train_episode_ratio_controller_replay": train_step_s / replay_s_per_step(tcfg, 4),
         "train_s_per_episode": train_s / n_episodes,
         "parallel_speedup": speedup,
