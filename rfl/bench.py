@@ -36,8 +36,8 @@ Figures (name: meaning):
   and controller of the steps it simulates, not those of a restored prefix) over that
   replay; the rest of ``train_episode_ratio`` is everything else in the run.
   ``train_episode_ratio_controller_replay`` divides by the replay of 4 controller-only
-  episodes instead (the reference before: those spend fewer of their steps in contact,
-  whose steps cost more). ``train_s_per_episode`` is the run's wall time per episode
+  episodes instead (the reference before; their replay costs less per step than the
+  run's own). ``train_s_per_episode`` is the run's wall time per episode
   (training and evaluation episodes).
 - ``parallel_speedup``: the same 32 episodes on 1 worker process over on 2, each handed to
   whichever worker is free (:func:`rfl.benchmarks.parallel.pool_seconds`).
