@@ -27,8 +27,10 @@ Figures (name: meaning):
 - ``train_episode_ratio``: a short training run (hybrid, ``uncertainty=both``, 16 training
   and 16 evaluation episodes in one process: rollouts, policy, PPO updates, curriculum,
   metrics and checkpoints) per physics step, over the ``mujoco.rollout`` replay per physics
-  step of that run's own episodes (the run made again with the same seed and every episode
-  recorded, :func:`rfl.benchmarks.replay.replay_training_run`). Its physics steps are every
+  step of that run's own episodes (the run made once more with the same seed and every
+  episode recorded, :func:`rfl.benchmarks.replay.record_training_run`); the run is timed
+  :data:`LEARN_REPEATS` times, each time followed by the replay, and the fastest of each
+  counts. Its physics steps are every
   step of its episodes, those of a restored prefix (:mod:`rfl.sim.prefix`) included.
   ``train_replay_step_us`` is the replay per physics step, ``train_replay_max_qpos_deviation``
   the largest gap between an episode's last joint positions and its replay's (0: the same
@@ -79,6 +81,10 @@ from omegaconf import DictConfig
 
 BenchFn = Callable[[DictConfig], dict[str, float]]
 BENCHES: dict[str, BenchFn] = {}
+
+LEARN_REPEATS = 2
+"""Timed short training runs (each followed by a replay of its episodes) of ``learn``; the
+fastest run and the fastest replay make its ratios."""
 
 
 def bench(name: str) -> Callable[[BenchFn], BenchFn]:
@@ -249,44 +255,58 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     from rfl.benchmarks.projection import projections
     from rfl.benchmarks.replay import (
         SHORT_RUN_OVERRIDES,
+        record_training_run,
+        replay_recorded,
         replay_s_per_step,
-        replay_training_run,
     )
     from rfl.config import compose_config
     from rfl.learn.trainer import Trainer
     from rfl.sim.insertion import InsertionTask
 
     tcfg = compose_config(["residual=hybrid", "uncertainty=both", *SHORT_RUN_OVERRIDES])
-    serial = {"s": 0.0}  # the learner's PPO updates and checkpoints
-    kernel = {"s": 0.0}  # the 1 kHz kernel: physics and controller of the simulated steps
+    recorded = record_training_run(tcfg)  # the episodes every timed run below makes
 
-    def timed(method, into):
-        def wrapper(*args, **kwargs):
-            t0 = time.perf_counter()
-            try:
-                return method(*args, **kwargs)
-            finally:
-                into["s"] += time.perf_counter() - t0
+    def timed_run() -> tuple[float, float, float, Trainer]:
+        """(run s, the learner's PPO and checkpoint s, kernel s, the trainer)."""
+        serial = {"s": 0.0}
+        kernel = {"s": 0.0}  # the 1 kHz kernel: physics and controller of simulated steps
 
-        return wrapper
+        def timed(method, into):
+            def wrapper(*args, **kwargs):
+                t0 = time.perf_counter()
+                try:
+                    return method(*args, **kwargs)
+                finally:
+                    into["s"] += time.perf_counter() - t0
 
-    learn, save, physics = Trainer._learn, Trainer.save, InsertionTask.run_physics
-    Trainer._learn, Trainer.save = timed(learn, serial), timed(save, serial)
-    InsertionTask.run_physics = timed(physics, kernel)
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            trainer = Trainer(tcfg, Path(tmp), progress=False)
-            t0 = time.perf_counter()
-            trainer.train()
-            train_s = time.perf_counter() - t0
-    finally:
-        Trainer._learn, Trainer.save = learn, save
-        InsertionTask.run_physics = physics
+            return wrapper
+
+        learn, save, physics = Trainer._learn, Trainer.save, InsertionTask.run_physics
+        Trainer._learn, Trainer.save = timed(learn, serial), timed(save, serial)
+        InsertionTask.run_physics = timed(physics, kernel)
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                trainer = Trainer(tcfg, Path(tmp), progress=False)
+                t0 = time.perf_counter()
+                trainer.train()
+                train_s = time.perf_counter() - t0
+        finally:
+            Trainer._learn, Trainer.save = learn, save
+            InsertionTask.run_physics = physics
+        return train_s, serial["s"], kernel["s"], trainer
+
+    # Runs and replays interleaved, the best of each kept (the host's speed drifts).
+    runs, replays, controller_replays = [], [], []
+    for _ in range(LEARN_REPEATS):
+        runs.append(timed_run())
+        replays.append(replay_recorded(recorded))
+        controller_replays.append(replay_s_per_step(tcfg, 4))
+    train_s, serial_s, kernel_s, trainer = min(runs, key=lambda run: run[0])
+    replay = min(replays, key=lambda r: r.seconds)
     counters = trainer.counters
     env_steps = counters.env_steps
     n_train = counters.train_episodes
     n_episodes = n_train + sum(counters.eval_episodes)  # zero-shot, periodic, final
-    replay = replay_training_run(tcfg)  # the same run's episodes, replayed
     if replay.steps != env_steps:
         raise RuntimeError(f"replayed {replay.steps} physics steps, the run made {env_steps}")
     train_step_s = train_s / env_steps
@@ -294,14 +314,14 @@ def bench_learn(cfg: DictConfig) -> dict[str, float]:
     figures = {
         "train_episode_ratio": train_step_s / (replay.seconds / replay.steps),
         "train_replay_step_us": replay.seconds / replay.steps * 1e6,
-        "train_replay_max_qpos_deviation": replay.max_qpos_deviation,
-        "train_kernel_replay_ratio": kernel["s"] / replay.seconds,
-        "train_episode_ratio_controller_replay": train_step_s / replay_s_per_step(tcfg, 4),
+        "train_replay_max_qpos_deviation": max(r.max_qpos_deviation for r in replays),
+        "train_kernel_replay_ratio": kernel_s / replay.seconds,
+        "train_episode_ratio_controller_replay": train_step_s / min(controller_replays),
         "train_s_per_episode": train_s / n_episodes,
         "parallel_speedup": speedup,
     }
     figures.update(
-        projections(train_s / n_episodes, serial["s"] / n_train, n_train / n_episodes, speedup)
+        projections(train_s / n_episodes, serial_s / n_train, n_train / n_episodes, speedup)
     )
     return figures
 

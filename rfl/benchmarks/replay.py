@@ -153,14 +153,18 @@ def _recording_episodes() -> Iterator[list[_Recorded]]:
         episode_module.run_episode = original
 
 
-def replay_training_run(cfg: DictConfig) -> RunReplay:
-    """Run ``cfg``'s training run again (in one process), recording every episode; replay
-    each with ``mujoco.rollout``. The same seed makes the same episodes, so this is the
-    replay of a timed run of ``cfg`` (compare ``steps`` with its ``env_steps``)."""
+def record_training_run(cfg: DictConfig) -> list[_Recorded]:
+    """Make ``cfg``'s training run (in one process) with every episode recorded. The same
+    seed makes the same episodes, so these are the episodes of any run of ``cfg``."""
     from rfl.learn.trainer import Trainer
 
     with _recording_episodes() as recorded, tempfile.TemporaryDirectory() as tmp:
         Trainer(cfg, Path(tmp), progress=False).train()
+    return recorded
+
+
+def replay_recorded(recorded: list[_Recorded]) -> RunReplay:
+    """Replay each recorded episode with ``mujoco.rollout``; only the rollouts are timed."""
     seconds, steps, deviation = 0.0, 0, 0.0
     for episode in recorded:
         model = episode.model
@@ -173,3 +177,9 @@ def replay_training_run(cfg: DictConfig) -> RunReplay:
         gap = np.abs(states[0, -1, qpos] - episode.final[qpos]).max()
         deviation = max(deviation, float(gap))
     return RunReplay(seconds, steps, len(recorded), deviation)
+
+
+def replay_training_run(cfg: DictConfig) -> RunReplay:
+    """The replay of every episode of ``cfg``'s training run (compare ``steps`` with a
+    timed run's ``env_steps``)."""
+    return replay_recorded(record_training_run(cfg))

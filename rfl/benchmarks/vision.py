@@ -96,15 +96,18 @@ def _frame_and_cnn(cfg: DictConfig) -> dict[str, float]:
 
 
 def _training_run(cfg: DictConfig) -> dict[str, float]:
-    """The short training run's cost per physics step against the replay; frames counted."""
-    from rfl.benchmarks.replay import replay_training_run
+    """The short training run's cost per physics step against the replay of its episodes
+    (recorded in a run before it, replayed right after it); frames counted."""
+    from rfl.benchmarks.replay import record_training_run, replay_recorded
     from rfl.learn.trainer import Trainer
 
+    recorded = record_training_run(cfg)  # the episodes the timed run makes
     with _counting_frames() as frames, tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(cfg, Path(tmp), progress=False)
         t0 = time.perf_counter()
         trainer.train()
         train_s = time.perf_counter() - t0
+    replay = replay_recorded(recorded)
     counters = trainer.counters
     n_episodes = counters.train_episodes + sum(counters.eval_episodes)
     control_steps = (
@@ -112,7 +115,6 @@ def _training_run(cfg: DictConfig) -> dict[str, float]:
         * float(cfg.world.physics_timestep_s)
         / float(cfg.world.control_timestep_s)
     )
-    replay = replay_training_run(cfg)  # the same run's episodes, replayed
     if replay.steps != counters.env_steps:
         raise RuntimeError(f"replayed {replay.steps} steps, the run made {counters.env_steps}")
     replay_step_s = replay.seconds / replay.steps
