@@ -30,8 +30,8 @@ Figures (name: meaning):
   step of that run's own episodes (the run made once more with the same seed and every
   episode recorded, :func:`rfl.benchmarks.replay.record_training_run`); the run is timed
   :data:`LEARN_REPEATS` times, each time followed by the replay, and the fastest of each
-  counts. Its physics steps are every
-  step of its episodes, those of a restored prefix (:mod:`rfl.sim.prefix`) included.
+  counts. Its physics steps are every step of its episodes, those of a restored prefix
+  (:mod:`rfl.sim.prefix`) included.
   ``train_replay_step_us`` is the replay per physics step, ``train_replay_max_qpos_deviation``
   the largest gap between an episode's last joint positions and its replay's (0: the same
   physics). ``train_kernel_replay_ratio``: the run's seconds in the 1 kHz kernel (physics

@@ -155,7 +155,7 @@ def test_a_training_runs_replay_is_that_runs_physics(tmp_path):
     """``train_episode_ratio``'s reference replays every episode of the timed run: as many
     physics steps and episodes, each ending in its episode's own state."""
     import rfl.sim.episode as episode_module
-    from rfl.benchmarks.replay import replay_training_run
+    from rfl.benchmarks.replay import record_training_run, replay_recorded
     from rfl.config import compose_config
     from rfl.learn.trainer import Trainer
 
@@ -165,7 +165,7 @@ def test_a_training_runs_replay_is_that_runs_physics(tmp_path):
     trainer = Trainer(cfg, tmp_path, progress=False)
     trainer.train()
     original = episode_module.run_episode
-    replay = replay_training_run(cfg)
+    replay = replay_recorded(record_training_run(cfg))
     assert episode_module.run_episode is original  # the recording hook is gone
     counters = trainer.counters
     assert replay.steps == counters.env_steps

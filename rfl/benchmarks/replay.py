@@ -29,6 +29,16 @@ SHORT_RUN_OVERRIDES = (
 16 evaluation episodes (4 zero-shot, 4 at episode 8, 4 at 16, 4 final)."""
 
 
+def full_physics_state(env) -> np.ndarray:
+    """``env``'s full-physics state (``mjSTATE_FULLPHYSICS``: time, qpos, qvel, ...), what
+    ``mujoco.rollout`` starts from."""
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    out = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, out, spec)
+    return out
+
+
 def record_episode(env, action_value: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
     """Step one episode of ``env`` from reset; return what replays its physics.
 
@@ -41,11 +51,8 @@ def record_episode(env, action_value: float = 0.0) -> tuple[np.ndarray, np.ndarr
 
     zero = np.zeros(env.action_spec().shape)
     action = np.full(env.action_spec().shape, action_value)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     timestep = env.reset()
-    model, data = env.physics.model.ptr, env.physics.data.ptr
-    initial = np.empty(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, data, initial, spec)
+    initial = full_physics_state(env)
     env.task.start_trace()
     t0 = time.perf_counter()
     while not timestep.last():
@@ -103,6 +110,9 @@ class RunReplay:
 
 @dataclass
 class _Recorded:
+    """One recorded episode: its model (the hole pose is in ``body_pos``), first and last
+    full-physics states and torques (T, 7) in N m."""
+
     model: mujoco.MjModel
     initial: np.ndarray
     final: np.ndarray
@@ -113,21 +123,13 @@ class _Recorded:
 def _recording_episodes() -> Iterator[list[_Recorded]]:
     """Within the block, every :func:`rfl.sim.episode.run_episode` goes the traced way (the
     same episode bit for bit, ``tests/sim/test_prefix.py``) and is appended to the yielded
-    list: its model (the hole pose is in ``body_pos``), first and last full-physics states
-    and torques (T, 7) in N m."""
+    list (:class:`_Recorded`)."""
     import rfl.sim.episode as episode_module
     from rfl.sim import loop
 
     original = episode_module.run_episode
     first = loop.TRACE_COLUMNS.index("tau_cmd1")
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     recorded: list[_Recorded] = []
-
-    def state(env) -> np.ndarray:
-        model, data = env.physics.model.ptr, env.physics.data.ptr
-        out = np.empty(mujoco.mj_stateSize(model, spec))
-        mujoco.mj_getState(model, data, out, spec)
-        return out
 
     def recording(env, episode, seed, policy=None, trace=False, on_control_step=None):
         start: dict[str, object] = {}
@@ -135,13 +137,14 @@ def _recording_episodes() -> Iterator[list[_Recorded]]:
         def hook() -> None:
             if not start:  # right after the reset, before the first physics step
                 start["model"] = copy.copy(env.physics.model.ptr)
-                start["initial"] = state(env)
+                start["initial"] = full_physics_state(env)
             if on_control_step is not None:
                 on_control_step()
 
         result = original(env, episode, seed, policy, trace=True, on_control_step=hook)
         torques = np.ascontiguousarray(result.trace[:, first : first + 7])
-        recorded.append(_Recorded(start["model"], start["initial"], state(env), torques))
+        final = full_physics_state(env)
+        recorded.append(_Recorded(start["model"], start["initial"], final, torques))
         if not trace:
             result.trace = None
         return result
@@ -177,9 +180,3 @@ def replay_recorded(recorded: list[_Recorded]) -> RunReplay:
         gap = np.abs(states[0, -1, qpos] - episode.final[qpos]).max()
         deviation = max(deviation, float(gap))
     return RunReplay(seconds, steps, len(recorded), deviation)
-
-
-def replay_training_run(cfg: DictConfig) -> RunReplay:
-    """The replay of every episode of ``cfg``'s training run (compare ``steps`` with a
-    timed run's ``env_steps``)."""
-    return replay_recorded(record_training_run(cfg))
