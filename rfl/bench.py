@@ -51,7 +51,7 @@ Figures (name: meaning):
   paper-scale Fig. 5 sweep on a 64-core node and one scale=quick run on 2 cores, from
   ``train_s_per_episode`` and ``parallel_speedup``; formulas in
   :mod:`rfl.benchmarks.projection`.
-- ``prefix_cache_*``: exact cuts of the simulation's cost, on against off
+- ``prefix_cache_*``, ``sector_cull_*``: exact cuts of the simulation's cost, on against off
   (:mod:`rfl.benchmarks.cuts`).
 - ``breakdown_*``: the shares of a training run's wall time (:mod:`rfl.benchmarks.breakdown`;
   ``--only breakdown`` prints the table).

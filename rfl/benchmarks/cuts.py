@@ -14,6 +14,9 @@
   :func:`rfl.sim.loop.entry_point`) and computes the tcp-goal distance with two
   ``physics.bind`` (as before the site views), over the default runner; both restore the
   prefix. ``reward_us_bind`` / ``reward_us_views``: that distance per call, both ways.
+- ``sector_cull_episode_speedup``: the same jobs on a fourth runner without the cull of the
+  peg-sector pairs that cannot touch (:mod:`rfl.sim.sector_cull`), over the default runner;
+  both restore the prefix.
 """
 
 from __future__ import annotations
@@ -56,12 +59,13 @@ def bench_cuts(cfg: DictConfig) -> dict[str, float]:
     from rfl.learn.rollout import EpisodeJob, EpisodeRunner
     from rfl.sim import loop
 
-    cached, simulated, plain = EpisodeRunner(cfg), EpisodeRunner(cfg), EpisodeRunner(cfg)
+    cached, simulated, plain, unculled = (EpisodeRunner(cfg) for _ in range(4))
     simulated.env.task.prefix_cache.off_reason = "off for the comparison"
+    unculled.env.task.switch_off_sector_cull("off for the comparison")
     unc = cfg.uncertainty
     levels = [(float(level.pos), float(level.ori)) for level in (unc.initial, unc.eval)]
     warmup = EpisodeJob("train", 99, 0, *levels[0])
-    for runner in (cached, simulated, plain):
+    for runner in (cached, simulated, plain, unculled):
         runner.run(warmup)
     # The per-control-step path as before its cuts: the dispatcher, physics.bind.
     task = plain.env.task
@@ -70,7 +74,8 @@ def bench_cuts(cfg: DictConfig) -> dict[str, float]:
     jobs = [EpisodeJob("train", env_id, 0, *levels[env_id % 2]) for env_id in range(16)]
     cache = cached.env.task.prefix_cache
     restored, steps = cache.restored, cache.restored_steps
-    seconds = _interleaved({"cached": cached, "simulated": simulated, "plain": plain}, jobs)
+    runners = {"cached": cached, "simulated": simulated, "plain": plain, "unculled": unculled}
+    seconds = _interleaved(runners, jobs)
     restored, steps = cache.restored - restored, cache.restored_steps - steps
     task, physics = cached.env.task, cached.env.physics
     return {
@@ -78,6 +83,7 @@ def bench_cuts(cfg: DictConfig) -> dict[str, float]:
         "prefix_cache_restored_share": restored / len(jobs),
         "prefix_cache_restored_steps": steps / max(restored, 1),
         "control_step_cuts_episode_speedup": seconds["plain"] / seconds["cached"],
+        "sector_cull_episode_speedup": seconds["unculled"] / seconds["cached"],
         "reward_us_bind": _per_call_us(lambda: _bind_distance(task, physics)),
         "reward_us_views": _per_call_us(lambda: task.tcp_to_goal_m(physics)),
     }

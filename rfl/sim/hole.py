@@ -67,6 +67,7 @@ class Hole(composer.Entity):
     ):
         self._diameter_m = diameter_m
         self._depth_m = depth_m
+        self._half_width_m = half_width_m
         self._mjcf_root = mjcf.RootElement(model="hole")
         self._body = self._mjcf_root.worldbody.add("body", name="fixture")
         attrs = dict(
@@ -132,3 +133,8 @@ class Hole(composer.Entity):
     @property
     def depth_m(self) -> float:
         return self._depth_m
+
+    @property
+    def half_width_m(self) -> float:
+        """Half the side of the square top plate, m."""
+        return self._half_width_m

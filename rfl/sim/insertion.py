@@ -29,6 +29,7 @@ from rfl.sim import loop
 from rfl.sim.libmujoco import addresses
 from rfl.sim.panda import TORQUE_LIMITS_NM, TORQUE_RATE_LIMIT_NM_S
 from rfl.sim.prefix import PrefixCache
+from rfl.sim.sector_cull import SectorCull
 from rfl.sim.task import HOME_Q_RAD, PegInHoleTask
 
 
@@ -100,6 +101,7 @@ class InsertionTask(PegInHoleTask):
                 observable.enabled = False
         # The free-space prefix, restored where that is exact (rfl.sim.prefix).
         self.prefix_cache = PrefixCache(self)
+        self._sector_cull_off: str | None = None  # see switch_off_sector_cull
 
     # ---- composer hooks -------------------------------------------------------------------
 
@@ -140,6 +142,26 @@ class InsertionTask(PegInHoleTask):
             model.sensor("panda/peg/wrist_torque").adr[0]
             == model.sensor("panda/peg/wrist_force").adr[0] + 3
         )
+        hole = self.hole
+        self.sector_cull = SectorCull(
+            model,
+            data,
+            peg_geom=physics.bind(self.peg.shaft).element_id,
+            tcp_site=model.site("panda/peg/tcp").id,
+            fixture_body=physics.bind(hole.body).element_id,
+            sector_geoms=[physics.bind(g).element_id for g in hole.sector_geoms],
+            inner_radius_m=hole.diameter_m / 2,
+            half_width_m=hole.half_width_m,
+            depth_m=hole.depth_m,
+        )
+        if self._sector_cull_off is not None:
+            self.sector_cull.switch_off(self._sector_cull_off)
+
+    def switch_off_sector_cull(self, reason: str) -> None:
+        """Send every peg-sector pair to MuJoCo's collision (:mod:`rfl.sim.sector_cull`),
+        from the next control period on and after every recompilation."""
+        self._sector_cull_off = reason
+        self.sector_cull.switch_off(reason)
 
     def initialize_episode(self, physics, random_state) -> None:
         super().initialize_episode(physics, random_state)
@@ -259,6 +281,7 @@ class InsertionTask(PegInHoleTask):
             self._trace,
             self._trace_row,
             state,
+            self.sector_cull.arrays,
         )
         if self._kernel is None:  # the first call resolves the types, later ones skip that
             status, done, self._trace_row = loop.run_period(*args)

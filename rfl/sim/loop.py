@@ -48,6 +48,7 @@ from rfl.residual.base import (
     FEEDBACK_POSE,
 )
 from rfl.sim.libmujoco import mj_step1, mj_step2
+from rfl.sim.sector_cull import cull_sectors, restore_sectors
 
 N_ARM = 7
 
@@ -121,13 +122,15 @@ def run_period(
     trace,
     trace_row,
     state_code,
+    sector_cull,
 ):
     """Run ``n_steps`` physics steps; returns (status, steps done, next trace row).
 
     Array arguments are views into the MuJoCo data (``qpos``, ``qvel``, ``ctrl``,
     ``warning_numbers``, sensor slices) or the controller's and residual's state; ``t0``
     is the simulation time at the first step, s. ``trace`` is (rows, N_TRACE) or (0, N_TRACE) for no
-    trace.
+    trace. ``sector_cull`` (:class:`rfl.sim.sector_cull.SectorCullArrays`) culls the peg-sector
+    pairs that cannot touch before each ``mj_step1``; the model's bits are restored on return.
     """
     q_ctrl = np.empty(N_ARM)
     tau_c = np.empty(N_ARM)
@@ -143,6 +146,7 @@ def run_period(
     # compare the counters one by one, not their sum.
     warnings_before = warning_numbers.copy()
     record = trace.shape[0] > 0
+    cull = sector_cull.geoms.shape[0] > 0
     for step in range(n_steps):
         q = qpos[:N_ARM]
         dq = qvel[:N_ARM]
@@ -204,14 +208,19 @@ def run_period(
                 row[35 + i] = wrench_sensor[i]
             trace_row += 1
         mj_step2(model_ptr, data_ptr)
+        if cull:  # mj_step1's collision is at the joint angles mj_step2 has just integrated
+            cull_sectors(qpos[:N_ARM], tcp_offset_m, sector_cull)
         mj_step1(model_ptr, data_ptr)
         stats[STAT_PHYSICS_STEPS] += 1
         if contact_sensor[0] > 0.0 and -contact_sensor[1] > stats[STAT_MAX_PENETRATION_M]:
             stats[STAT_MAX_PENETRATION_M] = -contact_sensor[1]
         for k in range(warning_numbers.shape[0]):
             if warning_numbers[k] != warnings_before[k]:
+                restore_sectors(sector_cull)
                 return STATUS_WARNING, step + 1, trace_row
         for i in range(N_ARM):
             if not (np.isfinite(qpos[i]) and np.isfinite(qvel[i])):
+                restore_sectors(sector_cull)
                 return STATUS_NONFINITE, step + 1, trace_row
+    restore_sectors(sector_cull)
     return STATUS_OK, n_steps, trace_row
