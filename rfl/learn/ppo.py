@@ -159,8 +159,13 @@ def set_learning_rate(optimizer: torch.optim.Optimizer, lr: float) -> None:
 
 
 def make_optimizer(model: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:
-    """Adam over all the model's parameters with ``cfg.lr`` and ``cfg.adam_eps``."""
-    return torch.optim.Adam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+    """Adam over all the model's parameters with ``cfg.lr`` and ``cfg.adam_eps``.
+
+    The multi-tensor (``foreach``) implementation: the same arithmetic as the per-tensor
+    loop that is torch's default on CPU, in a few calls per step instead of ~10 per
+    parameter (the same parameters bit for bit, ``tests/learn/test_ppo.py``).
+    """
+    return torch.optim.Adam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
 
 
 # ----------------------------------------------------------------------------------------

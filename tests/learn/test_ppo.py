@@ -359,3 +359,22 @@ def test_the_value_loss_is_kostrikovs_clipped_squared_error(clip: bool) -> None:
     assert metrics["train/value_loss"] == pytest.approx(float((expected * w).sum() / w.sum()))
     # (1.0)^2 unclipped, (1.3)^2 with the clipped prediction 0.3 below the current value.
     assert metrics["train/value_loss"] == pytest.approx(1.69 if clip else 1.0, rel=1e-5)
+
+
+def test_the_optimizer_is_the_per_tensor_adam_bit_for_bit() -> None:
+    cfg = PPOConfig(lr=3e-3, epochs=2, num_minibatches=4)
+    results = []
+    for optimizer in (make_optimizer, lambda m, c: torch.optim.Adam(
+        m.parameters(), lr=c.lr, eps=c.adam_eps, foreach=False
+    )):  # fmt: skip
+        torch.manual_seed(0)
+        model = RecurrentActorCritic(OBS_DIM, 2, hidden=32, lstm_hidden=32)
+        opt = optimizer(model, cfg)
+        gen = _gen(7)
+        for frozen in (True, False, False):  # the warm-up leaves the actor's grads None
+            batch = _bandit_batch(model, 64, gen)
+            ppo_update(model, opt, batch, cfg, actor_frozen=frozen, generator=gen)
+        results.append([p.detach().clone() for p in model.parameters()])
+    assert opt.defaults["foreach"] is False
+    for foreach, per_tensor in zip(*results, strict=True):
+        assert torch.equal(foreach, per_tensor)
