@@ -237,7 +237,7 @@ def _timed_worker(out_dir: str, cfg_yaml: str, conn) -> None:
         tmp.replace(path)
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see edits of the code it times
 def _controller_loop(controller, q, dq, tau, d_q, d_tau, tau_prev, limits, max_delta, n):
     """The kernel's controller path (hybrid residual: joint feedback + joint torques) n times."""
     q_ctrl = np.empty(7)

@@ -26,7 +26,7 @@ from rfl.control.kinematics import (
 )
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see edits of the code it times
 def _fk_jacobian_loop(q: np.ndarray, tcp_offset_m: float, n: int) -> float:
     """n calls of fk_jacobian_tcp at slightly varying q (defeats hoisting); a checksum."""
     pos = np.empty(3)
@@ -41,7 +41,7 @@ def _fk_jacobian_loop(q: np.ndarray, tcp_offset_m: float, n: int) -> float:
     return acc
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see edits of the code it times
 def _ik_loop(
     q: np.ndarray, target_pos: np.ndarray, target_rot: np.ndarray, tcp_offset_m: float, n: int
 ) -> int:

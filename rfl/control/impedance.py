@@ -30,9 +30,11 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from rfl import panda_spec
 from rfl.checks import check_positive, check_stiffness, check_vector
-from rfl.control import adaptive
+from rfl.control import adaptive, kinematics, rotations
 from rfl.control.adaptive import AdaptiveParams
+from rfl.control.jit_cache import recompile_if_stale, source_crc
 from rfl.control.kinematics import fk_jacobian_tcp, orientation_error
 from rfl.control.setpoint import SetPoint
 from rfl.errors import ConfigError
@@ -221,6 +223,22 @@ def limit_torque(tau, tau_prev, torque_limits, max_delta, out):
         elif v < -torque_limits[i]:
             v = -torque_limits[i]
         out[i] = v
+
+
+_CALLEES_CRC = source_crc(adaptive, kinematics, rotations, panda_spec, panda_spec.PANDA_MJCF_PATH)
+"""CRC-32 of the files whose jitted code and constants this file's kernels compile in."""
+
+
+@numba.njit(cache=True)
+def _frozen_callees_crc(out: np.ndarray) -> None:
+    out[0] = _CALLEES_CRC
+
+
+recompile_if_stale(
+    _frozen_callees_crc,
+    np.array([_CALLEES_CRC]),
+    (quat_to_rot, _filter_setpoint, impedance_step, limit_torque, _frozen_callees_crc),
+)
 
 
 class CartesianImpedanceController:

@@ -5,9 +5,14 @@ code, and ``cache=True`` keeps that code on disk keyed on the *function's own* s
 only. Constants defined elsewhere (the joint limits and tcp frame of :mod:`rfl.panda_spec`,
 the chain read from the MJCF) can therefore change without invalidating the cache, and the
 cached kernels would silently keep the old values; so can the jitted functions they call
-from other files (numba does not track a cached function's callees). :func:`recompile_if_stale`
-compares what a jitted probe sees with the current values (among them a :func:`source_crc`
-of the callees' files) and recompiles the kernels when they differ.
+from other files (numba does not track a cached function's callees: a kernel that calls the
+controller would go on running the controller it was compiled with after an edit of
+``rfl/control/impedance.py``). :func:`recompile_if_stale` compares what a jitted probe sees
+with the current values (among them a :func:`source_crc` of the callees' files) and
+recompiles the kernels when they differ. Each module whose kernels call jitted code of other
+files runs it at import, after the imports of its callees (which guard their own kernels
+first): ``rfl/control/kinematics.py``, ``rfl/control/impedance.py``,
+``rfl/sim/sector_cull.py``, ``rfl/sim/loop.py``.
 """
 
 from __future__ import annotations
@@ -20,11 +25,13 @@ from types import ModuleType
 import numpy as np
 
 
-def source_crc(*modules: ModuleType) -> float:
-    """CRC-32 of the modules' source files, as a float (exact: below 2**32)."""
+def source_crc(*sources: ModuleType | Path) -> float:
+    """CRC-32 of the modules' source files (and of other files, given as paths), as a float
+    (exact: below 2**32)."""
     crc = 0
-    for module in modules:
-        crc = zlib.crc32(Path(module.__file__).read_bytes(), crc)
+    for source in sources:
+        path = source if isinstance(source, Path) else Path(source.__file__)
+        crc = zlib.crc32(path.read_bytes(), crc)
     return float(crc)
 
 

@@ -28,7 +28,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from rfl import panda_spec
+from rfl.control import adaptive, impedance, kinematics, rotations
 from rfl.control.impedance import impedance_step, limit_torque
+from rfl.control.jit_cache import recompile_if_stale, source_crc
 from rfl.control.kinematics import (
     IK_DAMPING_DEFAULT,
     IK_MAX_ITERS_DEFAULT,
@@ -40,6 +43,7 @@ from rfl.control.kinematics import (
     jacobian_tcp,
     rotvec_to_mat,
 )
+from rfl.residual import base as residual_base
 from rfl.residual.base import (
     EFFORT_JOINT,
     EFFORT_REPLACE,
@@ -47,6 +51,7 @@ from rfl.residual.base import (
     FEEDBACK_JOINT,
     FEEDBACK_POSE,
 )
+from rfl.sim import libmujoco, sector_cull
 from rfl.sim.libmujoco import mj_step1, mj_step2
 from rfl.sim.sector_cull import cull_sectors, restore_sectors
 
@@ -224,3 +229,25 @@ def run_period(
                 return STATUS_NONFINITE, step + 1, trace_row
     restore_sectors(sector_cull)
     return STATUS_OK, n_steps, trace_row
+
+
+_CALLEES_CRC = source_crc(
+    impedance,
+    adaptive,
+    kinematics,
+    rotations,
+    panda_spec,
+    panda_spec.PANDA_MJCF_PATH,
+    residual_base,
+    libmujoco,
+    sector_cull,
+)
+"""CRC-32 of the files whose jitted code and constants :func:`run_period` compiles in."""
+
+
+@numba.njit(cache=True)
+def _frozen_callees_crc(out: np.ndarray) -> None:
+    out[0] = _CALLEES_CRC
+
+
+recompile_if_stale(_frozen_callees_crc, np.array([_CALLEES_CRC]), (run_period, _frozen_callees_crc))

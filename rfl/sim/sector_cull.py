@@ -25,8 +25,9 @@ empty: contacts, forces and every later state stay the same bit for bit
 unchanged references.
 
 The cull is off (:attr:`SectorCull.off_reason`) where clearing the peg's bits would also
-change whether a sector collides with any other geom, where the peg is not a cylinder, and
-with the environment variable ``RFL_SECTOR_CULL=0`` (to compare).
+change whether a sector collides with any other geom, where the peg is not a cylinder, where
+a contact margin or gap is set (the peg's, a sector's, or the options' override), and with
+the environment variable ``RFL_SECTOR_CULL=0`` (to compare).
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ import mujoco
 import numba
 import numpy as np
 
+from rfl import panda_spec
+from rfl.control import kinematics, rotations
+from rfl.control.jit_cache import recompile_if_stale, source_crc
 from rfl.control.kinematics import fk_tcp
 from rfl.sim.hole import sector_vertices
 
@@ -156,6 +160,8 @@ class SectorCull:
             return "the peg is not a cylinder"
         if model.geom_margin[peg_geom] > 0 or model.geom_gap[peg_geom] > 0:
             return "the peg has a contact margin or gap"
+        if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_OVERRIDE:
+            return "the contact override of the model's options is on (its margin)"
         ct, ca = model.geom_contype, model.geom_conaffinity
         for s in sector_geoms:
             culled = (ct[s] & ~ca[peg_geom], ca[s] & ~ct[peg_geom])
@@ -245,3 +251,19 @@ def restore_sectors(s) -> None:
     for k in range(s.geoms.shape[0]):
         s.geom_contype[s.geoms[k]] = s.bits[k, 0]
         s.geom_conaffinity[s.geoms[k]] = s.bits[k, 1]
+
+
+_CALLEES_CRC = source_crc(kinematics, rotations, panda_spec, panda_spec.PANDA_MJCF_PATH)
+"""CRC-32 of the files whose jitted code and constants this file's kernels compile in."""
+
+
+@numba.njit(cache=True)
+def _frozen_callees_crc(out: np.ndarray) -> None:
+    out[0] = _CALLEES_CRC
+
+
+recompile_if_stale(
+    _frozen_callees_crc,
+    np.array([_CALLEES_CRC]),
+    (cull_sectors, restore_sectors, _frozen_callees_crc),
+)
