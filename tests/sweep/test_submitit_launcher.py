@@ -116,7 +116,8 @@ def test_a_preempted_job_is_requeued_and_resumes_from_its_checkpoint(tmp_path, e
         )
     log = (tmp_path / "sweep.log").open("w")
     proc = subprocess.Popen(
-        sweep_command(sweep, "seed=0", "scale.train_episodes=16", "scale.eval_interval=8"),
+        # Enough work after the signal to outlast REQUEUE_EXIT_GRACE_S (5 s) on a fast host.
+        sweep_command(sweep, "seed=0", "scale.train_episodes=96", "scale.eval_interval=32"),
         cwd=REPO,
         env=env,
         stdout=log,
@@ -153,7 +154,7 @@ def test_a_preempted_job_is_requeued_and_resumes_from_its_checkpoint(tmp_path, e
     import pandas as pd
 
     evals = pd.read_csv(run / "metrics.csv").query("split == 'eval'")["episode"]
-    assert evals.is_unique and evals.max() == 16  # nothing lost or done twice
+    assert evals.is_unique and evals.max() == 96  # nothing lost or done twice
     assert "(1 finished, 0 failed, 0 skipped)" in output
 
 
