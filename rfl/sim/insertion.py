@@ -148,6 +148,7 @@ class InsertionTask(PegInHoleTask):
             data,
             peg_geom=physics.bind(self.peg.shaft).element_id,
             tcp_site=model.site("panda/peg/tcp").id,
+            tcp_offset_m=self.controller.tcp_offset_m,
             fixture_body=physics.bind(hole.body).element_id,
             sector_geoms=[physics.bind(g).element_id for g in hole.sector_geoms],
             inner_radius_m=hole.diameter_m / 2,

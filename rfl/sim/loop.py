@@ -127,14 +127,14 @@ def run_period(
     trace,
     trace_row,
     state_code,
-    sector_cull,
+    cull_arrays,
 ):
     """Run ``n_steps`` physics steps; returns (status, steps done, next trace row).
 
     Array arguments are views into the MuJoCo data (``qpos``, ``qvel``, ``ctrl``,
     ``warning_numbers``, sensor slices) or the controller's and residual's state; ``t0``
     is the simulation time at the first step, s. ``trace`` is (rows, N_TRACE) or (0, N_TRACE) for no
-    trace. ``sector_cull`` (:class:`rfl.sim.sector_cull.SectorCullArrays`) culls the peg-sector
+    trace. ``cull_arrays`` (:class:`rfl.sim.sector_cull.SectorCullArrays`) culls the peg-sector
     pairs that cannot touch before each ``mj_step1``; the model's bits are restored on return.
     """
     q_ctrl = np.empty(N_ARM)
@@ -151,7 +151,7 @@ def run_period(
     # compare the counters one by one, not their sum.
     warnings_before = warning_numbers.copy()
     record = trace.shape[0] > 0
-    cull = sector_cull.geoms.shape[0] > 0
+    cull = cull_arrays.geoms.shape[0] > 0
     for step in range(n_steps):
         q = qpos[:N_ARM]
         dq = qvel[:N_ARM]
@@ -214,20 +214,20 @@ def run_period(
             trace_row += 1
         mj_step2(model_ptr, data_ptr)
         if cull:  # mj_step1's collision is at the joint angles mj_step2 has just integrated
-            cull_sectors(qpos[:N_ARM], tcp_offset_m, sector_cull)
+            cull_sectors(qpos[:N_ARM], tcp_offset_m, cull_arrays)
         mj_step1(model_ptr, data_ptr)
         stats[STAT_PHYSICS_STEPS] += 1
         if contact_sensor[0] > 0.0 and -contact_sensor[1] > stats[STAT_MAX_PENETRATION_M]:
             stats[STAT_MAX_PENETRATION_M] = -contact_sensor[1]
         for k in range(warning_numbers.shape[0]):
             if warning_numbers[k] != warnings_before[k]:
-                restore_sectors(sector_cull)
+                restore_sectors(cull_arrays)
                 return STATUS_WARNING, step + 1, trace_row
         for i in range(N_ARM):
             if not (np.isfinite(qpos[i]) and np.isfinite(qvel[i])):
-                restore_sectors(sector_cull)
+                restore_sectors(cull_arrays)
                 return STATUS_NONFINITE, step + 1, trace_row
-    restore_sectors(sector_cull)
+    restore_sectors(cull_arrays)
     return STATUS_OK, n_steps, trace_row
 
 

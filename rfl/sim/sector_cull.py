@@ -25,7 +25,8 @@ empty: contacts, forces and every later state stay the same bit for bit
 unchanged references.
 
 The cull is off (:attr:`SectorCull.off_reason`) where clearing the peg's bits would also
-change whether a sector collides with any other geom, where the peg is not a cylinder, where
+change whether a sector collides with any other geom, where the controller's kinematics are
+not the model's tcp (another robot or peg length), where the peg is not a cylinder, where
 a contact margin or gap is set (the peg's, a sector's, or the options' override), and with
 the environment variable ``RFL_SECTOR_CULL=0`` (to compare).
 """
@@ -89,6 +90,7 @@ class SectorCull:
         model, data: the physics' ``MjModel`` and ``MjData``.
         peg_geom: the peg's collision geom id (a cylinder).
         tcp_site: the tcp site id (the frame of :func:`rfl.control.kinematics.fk_tcp`).
+        tcp_offset_m: the tcp offset of that forward kinematics (the peg's length), m.
         fixture_body: the fixture body id (the bore's frame, :mod:`rfl.sim.hole`).
         sector_geoms: the bore sectors' geom ids, sector k at index k.
         inner_radius_m, half_width_m, depth_m: the bore's geometry (``Hole``'s arguments).
@@ -101,6 +103,7 @@ class SectorCull:
         *,
         peg_geom: int,
         tcp_site: int,
+        tcp_offset_m: float,
         fixture_body: int,
         sector_geoms: list[int],
         inner_radius_m: float,
@@ -108,7 +111,9 @@ class SectorCull:
         depth_m: float,
     ) -> None:
         n = len(sector_geoms)
-        self.off_reason = self._off_reason(model, peg_geom, sector_geoms)
+        self.off_reason = self._off_reason(model, peg_geom, sector_geoms) or _kinematics_mismatch(
+            model, tcp_site, tcp_offset_m
+        )
         normals = np.zeros((n, 2))
         for k in range(n):
             inner = sector_vertices(inner_radius_m, half_width_m, depth_m, n, k)[[0, 2], :2]
@@ -178,6 +183,32 @@ class SectorCull:
                 ):
                     return "clearing the peg's bits would change another geom's pairs"
         return None
+
+
+KINEMATICS_TOLERANCE = 1e-9
+"""Largest difference (m, and of rotation entries) between the controller's forward kinematics
+and MuJoCo's tcp site at which the cull stays on (they agree to ~1e-15)."""
+
+
+def _kinematics_mismatch(model: mujoco.MjModel, tcp_site: int, tcp_offset_m: float) -> str | None:
+    """None where :func:`~rfl.control.kinematics.fk_tcp` is MuJoCo's tcp site at ``qpos0`` and
+    at 3 random joint offsets, else why the cull must be off."""
+    scratch = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    pos, rot = np.empty(3), np.empty((3, 3))
+    for k in range(4):
+        scratch.qpos[:] = model.qpos0
+        if k:
+            scratch.qpos[:7] += rng.uniform(-0.5, 0.5, 7)
+        mujoco.mj_kinematics(model, scratch)
+        fk_tcp(scratch.qpos[:7].copy(), tcp_offset_m, pos, rot)
+        error = max(
+            np.abs(pos - scratch.site_xpos[tcp_site]).max(),
+            np.abs(rot.ravel() - scratch.site_xmat[tcp_site]).max(),
+        )
+        if not error <= KINEMATICS_TOLERANCE:
+            return f"the controller's kinematics are not the model's tcp ({error:.1e})"
+    return None
 
 
 def _peg_in_tcp_frame(model: mujoco.MjModel, peg_geom: int, tcp_site: int):

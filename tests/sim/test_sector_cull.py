@@ -107,6 +107,7 @@ def test_the_cull_is_off_where_it_would_not_be_exact(monkeypatch):
     args = dict(
         peg_geom=physics.bind(task.peg.shaft).element_id,
         tcp_site=model.site("panda/peg/tcp").id,
+        tcp_offset_m=task.controller.tcp_offset_m,
         fixture_body=physics.bind(task.hole.body).element_id,
         sector_geoms=[physics.bind(g).element_id for g in task.hole.sector_geoms],
         inner_radius_m=task.hole.diameter_m / 2,
@@ -124,3 +125,6 @@ def test_the_cull_is_off_where_it_would_not_be_exact(monkeypatch):
     model.geom_contype[link] = 2
     model.geom_margin[args["peg_geom"]] = 0.001
     assert "margin" in SectorCull(model, data, **args).off_reason
+    model.geom_margin[args["peg_geom"]] = 0.0
+    wrong_peg = dict(args, tcp_offset_m=args["tcp_offset_m"] + 0.001)
+    assert "kinematics" in SectorCull(model, data, **wrong_peg).off_reason
