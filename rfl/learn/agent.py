@@ -52,9 +52,10 @@ class ModelPolicy:
     def __call__(self, timestep) -> np.ndarray:
         """The action (d,) float64 for the current state of ``env``."""
         obs = self.builder(self.env)
-        mean, log_std, value, self.state = self.model.step(model_input(obs), self.state)
-        raw = self.raw_action(mean, log_std)
-        self.record(obs, raw, mean, log_std, value)
+        with torch.inference_mode():  # ~20 % cheaper per op than no_grad at batch one
+            mean, log_std, value, self.state = self.model.step(model_input(obs), self.state)
+            raw = self.raw_action(mean, log_std)
+            self.record(obs, raw, mean, log_std, value)
         return raw[0].numpy().astype(np.float64)
 
     def raw_action(self, mean: Tensor, log_std: Tensor) -> Tensor:

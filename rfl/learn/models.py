@@ -17,7 +17,7 @@ Interface (``B`` batch, ``T`` time, ``A`` action dims, ``S`` the recurrent state
 
 - ``initial_state(batch) -> S``: zeros; for the LSTM ``(h, c)``, each ``(B, lstm_hidden)``.
 - ``step(obs, state, episode_start=None) -> (mean (B, A), log_std (B, A), value (B,), state)``:
-  one policy step for rollouts, under ``torch.no_grad``. ``episode_start`` (B,) bool marks
+  one policy step for rollouts, under ``torch.inference_mode``. ``episode_start`` (B,) bool marks
   the rows whose ``obs`` is the first of a new episode: their state is reset to zeros first.
 - ``evaluate_sequence(obs (T, B, ...), initial_state, episode_starts (T, B)) ->
   (mean (T, B, A), log_std (T, B, A), values (T, B))``: the forward with autograd, resetting

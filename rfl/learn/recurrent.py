@@ -25,6 +25,7 @@ from rfl.learn.actor_critic import (
     head,
     init_layer,
     init_lstm,
+    plain_forward,
 )
 from rfl.learn.gaussian import DEFAULT_INIT_LOG_STD
 from rfl.learn.normalization import ObservationNorm
@@ -109,13 +110,13 @@ class RecurrentActorCritic(ActorCritic):
 
         The critic input is ``h`` with the normalised privileged tail appended (if any).
         """
-        obs = self.obs_norm(obs)
+        obs = self.obs_norm.forward(obs)
         h, c = self._reset(state, episode_start)
         lstm = self.lstm
         # One LSTM cell on nn.LSTM's own weights: ~25 us against ~85 us for nn.LSTM's
         # sequence call at batch 1 (same math; equal to trunk_sequence to ~1e-7).
         h1, c1 = torch.lstm_cell(
-            self.encoder(obs[..., : self.policy_dim]),
+            plain_forward(self.encoder, obs[..., : self.policy_dim]),
             (h, c),
             lstm.weight_ih_l0,
             lstm.weight_hh_l0,
@@ -153,11 +154,12 @@ class RecurrentActorCritic(ActorCritic):
 
     # ---- the plain path -------------------------------------------------------------------
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def step(
         self, obs: Tensor, state: State, episode_start: Tensor | None = None
     ) -> tuple[Tensor, Tensor, Tensor, State]:
-        """One policy step (rollouts; no autograd).
+        """One policy step (rollouts; under ``torch.inference_mode``: no autograd, and the
+        outputs are inference tensors).
 
         Args:
             obs: (B, obs_dim).
@@ -169,8 +171,8 @@ class RecurrentActorCritic(ActorCritic):
             mean (B, A), log_std (B, A), value (B,), new state ``(h, c)``.
         """
         features, critic_in, state = self.trunk_step(obs, state, episode_start)
-        mean = self.actor_head(features)
-        value = self.critic_head(critic_in).squeeze(-1)
+        mean = plain_forward(self.actor_head, features)
+        value = plain_forward(self.critic_head, critic_in).squeeze(-1)
         # An expanded view of a parameter keeps requires_grad even under no_grad: detach.
         return mean, self.log_std_like(mean).detach(), value, state
 

@@ -141,7 +141,7 @@ class VisionActorCritic(ActorCritic):
         value = self.critic_head(critic_in).squeeze(-1)
         return mean, self.log_std_like(mean), value
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def step(
         self, obs: Mapping[str, Tensor], state: State = (), episode_start: Tensor | None = None
     ) -> tuple[Tensor, Tensor, Tensor, State]:

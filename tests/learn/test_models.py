@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from rfl.errors import ConfigError
+from rfl.learn.actor_critic import plain_forward
 from rfl.learn.models import (
     DEFAULT_INIT_LOG_STD,
     PIXELS_KEY,
@@ -137,6 +138,37 @@ def test_evaluate_sequence_equals_stepping(with_resets: bool) -> None:
     values.sum().backward()
     assert model.lstm.weight_hh_l0.grad is not None
     assert torch.count_nonzero(model.lstm.weight_hh_l0.grad) > 0
+
+
+@pytest.mark.parametrize("activation", [torch.nn.Tanh, torch.nn.ReLU])
+def test_plain_forward_is_the_module_call_bit_for_bit(activation) -> None:
+    torch.manual_seed(2)
+    layers = torch.nn.Sequential(
+        torch.nn.Linear(OBS_DIM, 64), activation(), torch.nn.Linear(64, ACTION_DIM)
+    )
+    x = torch.randn(5, OBS_DIM, generator=_gen(3))
+    assert torch.equal(plain_forward(layers, x), layers(x))
+    assert torch.equal(plain_forward(layers[0], x), layers[0](x))
+    other = torch.nn.Identity()  # a layer type without a functional op: called as usual
+    assert plain_forward(other, x) is x
+
+
+def test_step_is_the_module_forward_bit_for_bit() -> None:
+    """``step`` (functional layers, inference mode) computes what the modules compute."""
+    model = _model(3, normalize_observations=True)
+    _random_heads(model, 4)
+    model.obs_norm.update(torch.randn(50, OBS_DIM, generator=_gen(7)) * 3.0)
+    obs = torch.randn(1, OBS_DIM, generator=_gen(5))
+    state = tuple(torch.randn(1, 64, generator=_gen(6 + i)) for i in range(2))
+    mean, log_std, value, (h, c) = model.step(obs, state)
+    with torch.no_grad():
+        x = model.encoder(model.obs_norm(obs))
+        h_ref, c_ref = torch.lstm_cell(x, state, *model.lstm.all_weights[0])
+        assert torch.equal(h, h_ref) and torch.equal(c, c_ref)
+        assert torch.equal(mean, model.actor_head(h_ref))
+        assert torch.equal(value, model.critic_head(h_ref).squeeze(-1))
+        assert torch.equal(log_std, model.actor_log_std.expand_as(mean))
+    assert torch.is_inference(mean) and not mean.requires_grad
 
 
 def test_step_resets_state_where_an_episode_starts() -> None:
