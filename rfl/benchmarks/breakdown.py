@@ -27,9 +27,9 @@ the run), which other processes on a shared machine disturb less than wall time:
   reset and step, the state machine's tick, the set-point, the residual split, the
   gating between policy and controller states) less the kernel.
 - ``observation building``: ``ObservationBuilder`` calls (``reset`` and per policy step).
-- ``policy forward + sampling``: the actor-critic's ``step`` (of the worker's model), the
-  exploration noise and the log-probability (``HeldNoise.sample``, ``log_prob`` as the
-  rollout module calls them).
+- ``policy forward + sampling``: ``ModelPolicy.act``: the actor-critic's step (the numba
+  kernel of :mod:`rfl.learn.policy_kernel`, or the model's torch ``step``), the exploration
+  noise and the log-probability.
 - ``episode loop, rest``: the rest of ``EpisodeRunner.run`` (lists, array conversions).
 - ``inter-process transfer``: the worker's ``Connection.send`` of each episode's data
   (pickling and the pipe) and the learner's ``send`` (weights, jobs) and ``recv``.
@@ -186,28 +186,7 @@ def _install_worker_timers() -> list:
     _wrap(InsertionStateMachine, "tick", "fsm_tick", undo)
     _wrap(ObservationBuilder, "__call__", "observation", undo)
     _wrap(ObservationBuilder, "reset", "observation", undo)
-    init = rollout.EpisodeRunner.__init__
-
-    def timed_init(self, *args, **kwargs):
-        init(self, *args, **kwargs)
-        step = self.model.step  # the policy's forward, whichever class the model is
-
-        def timed_step(*a, **k):
-            start = _now()
-            try:
-                return step(*a, **k)
-            finally:
-                _add_since("policy", start)
-
-        self.model.step = timed_step
-
-    rollout.EpisodeRunner.__init__ = timed_init
-    undo.append((rollout.EpisodeRunner, "__init__", init))
-    # Sampling and log-probabilities, where the rollout module calls them by these names.
-    if hasattr(rollout, "HeldNoise"):
-        _wrap(rollout.HeldNoise, "sample", "policy", undo)
-    if hasattr(rollout, "log_prob"):
-        _wrap(rollout, "log_prob", "policy", undo)
+    _wrap(rollout.ModelPolicy, "act", "policy", undo)  # forward, sampling, log-probability
     _wrap(multiprocessing.connection.Connection, "send", "transfer", undo)
     return undo
 

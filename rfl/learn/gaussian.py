@@ -99,10 +99,15 @@ class HeldNoise:
 
     def sample(self, mean: Tensor, log_std: Tensor) -> Tensor:
         """The raw action of this step, (..., A): ``mean + exp(log_std) * noise``."""
+        return mean + log_std.exp() * self.draw(mean)
+
+    def draw(self, like: Tensor) -> Tensor:
+        """This step's standard-normal draw, of ``like``'s shape and dtype: a fresh one every
+        ``hold_steps`` calls, else the one before."""
         if self._noise is None or self._steps % self.hold_steps == 0:
-            self._noise = standard_noise(mean, self.generator)
+            self._noise = standard_noise(like, self.generator)
         self._steps += 1
-        return mean + log_std.exp() * self._noise
+        return self._noise
 
 
 class DiagonalGaussian(Distribution):

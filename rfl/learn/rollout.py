@@ -10,8 +10,9 @@ it or what ran before, so runs are reproducible and resumable from counters alon
 
 An episode runs through the one episode loop of rfl (:func:`rfl.sim.episode.run_episode`,
 also that of ``rfl.evaluate`` and ``policy=checkpoint``) with :class:`RolloutPolicy`, which
-calls the plain torch model's lean ``step`` once per policy step: TorchRL's module path on the
-same weights costs about twice as much per step (``python -m rfl.bench --only policy_step``). The
+steps the model once per policy step outside TorchRL (the recurrent model in one numba
+kernel, :mod:`rfl.learn.policy_kernel`; TorchRL's module path on the same weights costs about
+twice as much as the plain torch step, ``python -m rfl.bench --only policy_step``). The
 learner replays the recorded episodes through TorchRL's modules (:mod:`rfl.learn.ppo`).
 """
 
@@ -30,8 +31,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from rfl.cores import TORCH_THREADS
 from rfl.learn.agent import ModelPolicy
-from rfl.learn.models import HeldNoise, log_prob, make_model
+from rfl.learn.models import HeldNoise, make_model
 from rfl.learn.observations import ObservationBuilder
+from rfl.learn.policy_kernel import MODE_MEAN, MODE_SAMPLE, MODE_ZERO
 
 TRAIN = "train"
 EVAL = "eval"
@@ -144,20 +146,21 @@ class RolloutPolicy(ModelPolicy):
         self.log_probs: list[float] = []
         self.values: list[float] = []
 
-    def raw_action(self, mean, log_std):
+    def action_mode(self) -> int:
         if self.job.zero_policy:
-            return torch.zeros_like(mean)
-        if self.job.split == EVAL:
-            return mean
-        return self.noise.sample(mean, log_std)
+            return MODE_ZERO
+        return MODE_MEAN if self.job.split == EVAL else MODE_SAMPLE
 
-    def record(self, obs, raw, mean, log_std, value) -> None:
+    def draw_noise(self):
+        return self.noise.draw(self._like)
+
+    def record(self, obs, raw, log_p, value) -> None:
         self.obs.append(obs["observation"])
         if "pixels" in obs:
             self.pixels.append(obs["pixels"])
-        self.actions.append(raw[0].numpy())
-        self.log_probs.append(float(log_prob(mean, log_std, raw)[0]))
-        self.values.append(float(value[0]))
+        self.actions.append(raw)
+        self.log_probs.append(log_p)
+        self.values.append(value)
 
     def __call__(self, timestep) -> np.ndarray:
         action = super().__call__(timestep)
