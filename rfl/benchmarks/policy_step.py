@@ -15,6 +15,11 @@ step and returns an exploratory action, its log-probability, the value and the n
 - ``policy_step_us_lstm_module``: the same with TorchRL's own ``LSTMModule`` as the
   recurrence (a batch-first ``nn.LSTM`` sharing the model's LSTM parameters), as a TorchRL
   user would compose it;
+- ``policy_step_us_kernel``: what rollouts of the recurrent model run, the numba kernel
+  (:mod:`rfl.learn.policy_kernel`) with the same noise draws and log-probability;
+  ``policy_step_kernel_ratio``: its time over the plain path's;
+  ``policy_step_kernel_max_abs_diff``: the largest difference of its mean actions, values
+  and states from the plain path's on the same observations (float32 rounding);
 - ``policy_step_torchrl_ratio``, ``policy_step_lstm_module_ratio``: each over the plain path;
 - ``policy_step_us_plain_batch4``: the plain path on the observations of 4 environments at
   once (batch 4), the one forward a worker with several environments would make;
@@ -35,6 +40,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numpy as np
 import torch
 from omegaconf import DictConfig
 from tensordict import TensorDict
@@ -91,6 +97,7 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
         VALUE_KEY,
         actor_value_operator,
     )
+    from rfl.learn.policy_kernel import MODE_SAMPLE, PolicyKernel
 
     threads = torch.get_num_threads()
     torch.set_num_threads(TORCH_THREADS)
@@ -138,8 +145,24 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
 
         return run
 
+    kernel = PolicyKernel(model)
+    obs_rows = obs[:, 0].numpy()
+
+    def kernel_path() -> float:
+        """The rollout's kernel step over ``obs``: noise draw, step, log-probability."""
+        noise = HeldNoise(1, torch.Generator().manual_seed(1))
+        like = torch.zeros(1, model.action_dim)
+        state = kernel.initial_state()
+        action = np.empty(model.action_dim, np.float32)
+        for t in range(STEPS):
+            _, value = kernel.step(
+                obs_rows[t], state, noise.draw(like)[0].numpy(), MODE_SAMPLE, action
+            )
+        return value
+
     paths = {
         "plain": plain_path(obs),
+        "kernel": kernel_path,
         "plain_batch": plain_path(obs4),
         "torchrl": modules(operator, (1, model.lstm_hidden)),
         "lstm_module": modules(lstm_policy, lstm_shape),
@@ -148,6 +171,7 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
         with torch.no_grad():
             _check_same_outputs(model, operator, lstm_policy, obs[:20], lstm_shape)
             identical = _batch_rows_identical(model, obs4[:50])
+            kernel_diff = _kernel_max_abs_diff(model, kernel, obs[:50])
             with set_exploration_type(ExplorationType.RANDOM):
                 best = {name: float("inf") for name in paths}
                 for run in paths.values():  # warm-up
@@ -164,12 +188,38 @@ def policy_step(cfg: DictConfig) -> dict[str, float]:
         "policy_step_us_plain": us["plain"],
         "policy_step_us_torchrl": us["torchrl"],
         "policy_step_us_lstm_module": us["lstm_module"],
+        "policy_step_us_kernel": us["kernel"],
+        "policy_step_kernel_ratio": us["kernel"] / us["plain"],
+        "policy_step_kernel_max_abs_diff": kernel_diff,
         "policy_step_torchrl_ratio": us["torchrl"] / us["plain"],
         "policy_step_lstm_module_ratio": us["lstm_module"] / us["plain"],
         "policy_step_us_plain_batch4": us["plain_batch"],
         "policy_step_batch4_per_env_ratio": us["plain_batch"] / BATCH / us["plain"],
         "policy_step_batch4_bit_identical": float(identical),
     }
+
+
+def _kernel_max_abs_diff(model, kernel, obs: Tensor) -> float:
+    """Largest |kernel - model.step| of the mean action, value and (h, c) over obs (T, 1, D)."""
+    from rfl.learn.policy_kernel import MODE_MEAN
+
+    state, kernel_state = model.initial_state(1), kernel.initial_state()
+    no_noise = np.zeros(model.action_dim, np.float32)
+    action = np.empty(model.action_dim, np.float32)
+    worst = 0.0
+    for t in range(obs.shape[0]):
+        mean, _, value, state = model.step(obs[t], state)
+        _, kernel_value = kernel.step(obs[t, 0].numpy(), kernel_state, no_noise, MODE_MEAN, action)
+        worst = max(
+            worst,
+            float(np.abs(action - mean[0].numpy()).max()),
+            abs(kernel_value - float(value[0])),
+            *(
+                float(np.abs(k - s[0].numpy()).max())
+                for k, s in zip(kernel_state, state, strict=True)
+            ),
+        )
+    return worst
 
 
 def _batch_rows_identical(model, obs: Tensor) -> bool:
