@@ -185,6 +185,16 @@ class FsmConfig:
         check_stiffness("fsm.stiffness_insert_rot", [self.stiffness_insert_rot], first_axis=3)
 
 
+_HANDLERS = {
+    State.MOVE_TO_PREINSERT: "_move_to_preinsert",
+    State.FIND_CONTACT: "_find_contact",
+    State.SEARCH_HOLE: "_search_hole",
+    State.FORCE_ALIGNMENT: "_force_alignment",
+    State.INSERTION: "_insertion",
+}
+"""The tick's method of each active state."""
+
+
 def _rot_y(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -234,6 +244,7 @@ class InsertionStateMachine:
         lead_target = self._hole[:2] + (hole_radius_m - config.lead_margin_m) * lead_dir
         self._search_center_xy = lead_target - lead_offset[:2]
         self._timeouts = {State.from_label(k): float(v) for k, v in config.timeouts_s.items()}
+        self._stiffness_free = np.array(config.stiffness_free, float)
         self.state = State.MOVE_TO_PREINSERT
         self.error: str | None = None
         self.contact_pos_m = np.zeros(3)
@@ -320,13 +331,7 @@ class InsertionStateMachine:
         force = self.contact_force_world(rot, wrist_force_n)
         elapsed = t_s - self._t_enter
         timeout = self._timeouts[self.state]
-        handler = {
-            State.MOVE_TO_PREINSERT: self._move_to_preinsert,
-            State.FIND_CONTACT: self._find_contact,
-            State.SEARCH_HOLE: self._search_hole,
-            State.FORCE_ALIGNMENT: self._force_alignment,
-            State.INSERTION: self._insertion,
-        }[self.state]
+        handler = getattr(self, _HANDLERS[self.state])
         state_before = self.state
         setpoint = handler(t_s, elapsed, pos, rot, force)
         if self.state == state_before and elapsed >= timeout:
@@ -350,7 +355,7 @@ class InsertionStateMachine:
             self._fail("timeout", t_s, pos, rot)
 
     def _free(self, pos: np.ndarray, rot: np.ndarray) -> SetPoint:
-        return SetPoint(pos_m=pos, rot=rot, stiffness=np.asarray(self.cfg.stiffness_free, float))
+        return SetPoint(pos_m=pos, rot=rot, stiffness=self._stiffness_free.copy())
 
     def _pose_error(self, pos, rot, pos_d, rot_d) -> tuple[float, float]:
         rel = rot_d @ rot.T
@@ -412,7 +417,7 @@ class InsertionStateMachine:
     def _search_setpoint(self, elapsed: float) -> SetPoint:
         c = self.cfg
         xy, _ = self._spiral_xy(elapsed)
-        stiffness = np.array(c.stiffness_free, float)
+        stiffness = self._stiffness_free.copy()
         stiffness[0:2] = c.stiffness_search_xy
         stiffness[2] = 0.0
         wrench = np.array([0.0, 0.0, -c.search_force_n, 0.0, 0.0, 0.0])
@@ -438,7 +443,7 @@ class InsertionStateMachine:
         c = self.cfg
         frac = min(1.0, elapsed / c.align_duration_s) if c.align_duration_s > 0 else 1.0
         rot_target = _slerp(self._rot_enter, self._rot_down, frac * frac * (3.0 - 2.0 * frac))
-        stiffness = np.array(c.stiffness_free, float)
+        stiffness = self._stiffness_free.copy()
         stiffness[0:2] = c.stiffness_insert_xy
         stiffness[2] = 0.0
         wrench = np.array([0.0, 0.0, -c.align_force_n, 0.0, 0.0, 0.0])
@@ -461,7 +466,7 @@ class InsertionStateMachine:
 
     def _insert_setpoint(self, elapsed: float) -> SetPoint:
         c = self.cfg
-        stiffness = np.array(c.stiffness_free, float)
+        stiffness = self._stiffness_free.copy()
         stiffness[0:2] = c.stiffness_insert_xy
         stiffness[2] = 0.0
         stiffness[3:6] = c.stiffness_insert_rot
