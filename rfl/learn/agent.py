@@ -103,7 +103,9 @@ class ModelPolicy:
         """The (1, A) standard-normal draw of a sampled action (``MODE_SAMPLE`` only)."""
         raise NotImplementedError(f"{type(self).__name__} takes no sampled actions")
 
-    def record(self, obs: dict[str, np.ndarray], raw: np.ndarray, log_p: float, value: float):
+    def record(
+        self, obs: dict[str, np.ndarray], raw: np.ndarray, log_p: float, value: float
+    ) -> None:
         """Called at every policy step with its observation and :meth:`act`'s outputs."""
 
     def value(self) -> float:

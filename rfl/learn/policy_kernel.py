@@ -4,20 +4,21 @@ A rollout asks the policy once per 40 Hz step, between control periods of the 1 
 which leave torch's dispatch code and data out of the CPU caches: there the ~50 torch ops of
 a batch-of-one step (observation normaliser, encoder, LSTM cell, heads, sampling,
 log-probability) cost about 5 us each. :func:`recurrent_step` does the same arithmetic in
-one compiled call: ``python -m rfl.bench --only policy_step`` times both in an episode loop.
+one compiled call (``python -m rfl.bench --only policy_step`` times both paths step after
+step; ``--only breakdown`` gives the policy's share of a training episode).
 
 The math is :class:`~rfl.learn.recurrent.RecurrentActorCritic`'s (normalise, encoder,
 LSTM cell with gates i, f, g, o, actor and critic heads) and :mod:`rfl.learn.gaussian`'s
 (sample ``mean + exp(log_std) noise``, log-density), in float64 from the model's float32
 weights; the action is rounded to float32, as the learner stores it. torch computes in
 float32 and sums in another order, so the outputs differ from ``model.step``'s in the last
-float32 digits (tested to 1e-5). Every sum runs over its inputs in index order (no
-reassociation, no fused multiply-add).
+float32 digits (tested to 1e-5). Every sum runs over its inputs in index order (numba
+without fastmath: no reassociation).
 
 :class:`PolicyKernel` exports the weights (:func:`export`) when asked, at every episode
-start, and is None for a model it does not cover (another model class or layer layout,
-weights not float32 on the CPU), which then steps through torch. ``RFL_POLICY_KERNEL=0``
-turns it off for every policy built after it.
+start; :meth:`PolicyKernel.for_model` is None for a model it does not cover (another model
+class or layer layout, weights not float32 on the CPU), which then steps through torch.
+``RFL_POLICY_KERNEL=0`` turns it off for every policy built after it.
 """
 
 from __future__ import annotations

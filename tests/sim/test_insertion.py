@@ -1,8 +1,7 @@
 """The controlled insertion in the simulator: nominal episodes, traces, determinism, faults.
 
-The 1 kHz kernel (``rfl.sim.loop.run_period``) cannot be cached by numba (it takes ctypes
-pointers), so the first episode in a process pays its compilation (a few seconds); the
-environments are therefore built once per module.
+Each module builds its environments once and steps many episodes in them (a build and reset
+costs about 0.1 s after the first, which also compiles or loads the numba kernels).
 """
 
 from __future__ import annotations
