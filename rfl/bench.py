@@ -427,7 +427,8 @@ def main(argv: list[str] | None = None) -> None:
     width = max(len(k) for k in figures)
     print(f"{'figure':<{width}}  value")
     for key, value in figures.items():
-        print(f"{key:<{width}}  {value:10.3f}")
+        small = value != 0 and abs(value) < 1e-3  # a deviation, not a time or ratio
+        print(f"{key:<{width}}  {value:10.3e}" if small else f"{key:<{width}}  {value:10.3f}")
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"figures": figures, "machine": _header()}, f, indent=2)

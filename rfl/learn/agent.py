@@ -49,8 +49,9 @@ class ModelPolicy:
     def __init__(self, model: ActorCritic, builder: ObservationBuilder, env=None) -> None:
         self.model, self.builder, self.env = model, builder, env
         self.kernel = PolicyKernel.for_model(model)
-        self._like = torch.zeros(1, int(model.action_dim))  # shape and dtype of a noise draw
-        self._no_noise = np.zeros(int(model.action_dim), np.float32)
+        self.action_dim = int(model.action_dim)
+        self._like = torch.zeros(1, self.action_dim)  # shape and dtype of a noise draw
+        self._no_noise = np.zeros(self.action_dim, np.float32)
         self.state = self._initial_state()
 
     def _initial_state(self):
@@ -80,7 +81,7 @@ class ModelPolicy:
         mode = self.action_mode()
         if self.kernel is not None:
             noise = self.draw_noise()[0].numpy() if mode == MODE_SAMPLE else self._no_noise
-            raw = np.empty(self._no_noise.shape[0], np.float32)
+            raw = np.empty(self.action_dim, np.float32)
             log_p, value = self.kernel.step(obs["observation"], self.state, noise, mode, raw)
             return raw, log_p, value
         with torch.inference_mode():  # ~20 % cheaper per op than no_grad at batch one
@@ -114,7 +115,7 @@ class ModelPolicy:
         obs = self.builder(self.env)
         if self.kernel is not None:
             state = tuple(s.copy() for s in self.state)  # the state does not advance
-            raw = np.empty(self._no_noise.shape[0], np.float32)
+            raw = np.empty(self.action_dim, np.float32)
             _, value = self.kernel.step(obs["observation"], state, self._no_noise, MODE_MEAN, raw)
             return value
         _, _, value_t, _ = self.model.step(model_input(obs), self.state)

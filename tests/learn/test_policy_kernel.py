@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
@@ -73,13 +75,12 @@ def test_the_kernel_covers_the_recurrent_model_only_in_its_own_layout(monkeypatc
 
 def test_the_policy_takes_new_weights_at_each_reset():
     model = _model(3)
-    policy = ModelPolicy(model, builder=None)
+    policy = ModelPolicy(model, builder=SimpleNamespace(reset=lambda env: None))
     assert policy.kernel is not None
     obs = {"observation": np.linspace(-1.0, 1.0, OBS_DIM, dtype=np.float32)}
     before, _, _ = policy.act(obs)
     model.load_state_dict(_model(4).state_dict())
-    policy.kernel.refresh()  # what reset() does at an episode start
-    policy.state = policy.kernel.initial_state()
+    policy.reset(env=None)  # an episode start
     after, _, value = policy.act(obs)
     mean, _, ref_value, _ = model.step(
         torch.from_numpy(obs["observation"])[None], model.initial_state(1)
